@@ -1,0 +1,23 @@
+//! silo-dem: soft-sphere discrete-element simulation of granular silo discharge with an
+//! inverted-cone insert.
+//!
+//! The physics core (`particles`, `materials`, `contact`, `walls`, `neighbors`, `integrator`,
+//! `world`) knows nothing of ROS 2, shared memory or MCAP; `scenario` and `measure` build the
+//! paper's silo on it, and the edges (`ros`, `shm`, `record`, `report`) consume snapshots.
+
+pub mod config;
+pub mod contact;
+pub mod error;
+pub mod integrator;
+pub mod materials;
+pub mod math;
+pub mod neighbors;
+mod parallel;
+pub mod particles;
+pub mod scenario;
+pub mod snapshot;
+pub mod walls;
+pub mod world;
+
+pub use math::{vec3, Real, Vector3};
+pub use world::{SolverSettings, World, WorldBuilder};

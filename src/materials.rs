@@ -1,0 +1,221 @@
+//! Material pairs: the contact parameters of every (particle material, particle material) and
+//! (particle material, wall material) pair, with the damping conversions.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ContactModelKind, ContactPairConfig, DampingUnit};
+use crate::error::ConfigError;
+use crate::math::Real;
+
+/// How the normal dashpot is specified.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum NormalDamping {
+    /// force = c·v (N·s/m).
+    Absolute(Real),
+    /// force = γ·m_eff·v (1/s), the LAMMPS gran/hooke convention.
+    MassSpecific(Real),
+    /// Coefficient of restitution e; the dashpot is derived per contact from m_eff and k_n.
+    Restitution(Real),
+}
+
+/// Damping ratio ζ = −ln e / √(π² + ln² e) of a linear spring–dashpot with restitution e.
+pub fn damping_ratio_from_restitution(restitution: Real) -> Real {
+    if restitution >= 1.0 {
+        return 0.0;
+    }
+    let ln_e = restitution.ln();
+    -ln_e / (std::f64::consts::PI.powi(2) + ln_e * ln_e).sqrt()
+}
+
+/// Which elastic law a pair uses.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ElasticLaw {
+    /// F_n = k_n δ, F_t = −k_t ξ.
+    Linear { normal_stiffness: Real, tangential_stiffness: Real },
+    /// F_n = 4/3 E* √(R* δ) δ, tangential stiffness 8 G* √(R* δ) (Mindlin no-slip).
+    Hertz { effective_youngs_modulus: Real, effective_shear_modulus: Real },
+}
+
+/// Everything the contact law needs for one material pair.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairLaw {
+    pub elastic: ElasticLaw,
+    pub normal_damping: NormalDamping,
+    /// Tangential dashpot relative to the normal one.
+    pub tangential_damping_ratio: Real,
+    pub friction: Real,
+    pub rolling_friction: Real,
+}
+
+impl PairLaw {
+    /// Builds a pair law from configuration, checking every value against its range.
+    pub fn from_config(model: ContactModelKind, pair: &ContactPairConfig, key_prefix: &str) -> Result<Self, ConfigError> {
+        let positive = |name: &str, value: Real, allow_zero: bool| -> Result<Real, ConfigError> {
+            if value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0)) {
+                Ok(value)
+            } else {
+                Err(ConfigError::OutOfRange {
+                    key: format!("{key_prefix}.{name}"),
+                    value: value.to_string(),
+                    range: if allow_zero { "[0, ∞)".into() } else { "(0, ∞)".into() },
+                })
+            }
+        };
+        let friction = positive("friction", pair.friction, true)?;
+        let rolling_friction = positive("rolling_friction", pair.rolling_friction, true)?;
+        let tangential_damping_ratio = positive("tangential_damping_ratio", pair.tangential_damping_ratio, true)?;
+        let (elastic, normal_damping) = match model {
+            ContactModelKind::Linear => {
+                let elastic = ElasticLaw::Linear {
+                    normal_stiffness: positive("normal_stiffness_n_per_m", pair.normal_stiffness_n_per_m, false)?,
+                    tangential_stiffness: positive("tangential_stiffness_n_per_m", pair.tangential_stiffness_n_per_m, true)?,
+                };
+                let damping = positive("normal_damping", pair.normal_damping, true)?;
+                let damping = match pair.normal_damping_unit {
+                    DampingUnit::PerS => NormalDamping::MassSpecific(damping),
+                    DampingUnit::NSPerM => NormalDamping::Absolute(damping),
+                    DampingUnit::Restitution => {
+                        if damping <= 0.0 || damping > 1.0 {
+                            return Err(ConfigError::OutOfRange {
+                                key: format!("{key_prefix}.normal_damping"),
+                                value: damping.to_string(),
+                                range: "(0, 1] as a coefficient of restitution".into(),
+                            });
+                        }
+                        NormalDamping::Restitution(damping)
+                    }
+                };
+                (elastic, damping)
+            }
+            ContactModelKind::HertzMindlin => {
+                let youngs = positive("youngs_modulus_pa", pair.youngs_modulus_pa, false)?;
+                let poisson = pair.poisson_ratio;
+                if !(0.0..=0.5).contains(&poisson) {
+                    return Err(ConfigError::OutOfRange {
+                        key: format!("{key_prefix}.poisson_ratio"),
+                        value: poisson.to_string(),
+                        range: "[0, 0.5]".into(),
+                    });
+                }
+                let restitution = pair.restitution;
+                if !(restitution > 0.0 && restitution <= 1.0) {
+                    return Err(ConfigError::OutOfRange {
+                        key: format!("{key_prefix}.restitution"),
+                        value: restitution.to_string(),
+                        range: "(0, 1]".into(),
+                    });
+                }
+                // Same material on both sides: 1/E* = 2(1−ν²)/E, 1/G* = 2(2−ν)/G, G = E/(2(1+ν)).
+                let shear = youngs / (2.0 * (1.0 + poisson));
+                let elastic = ElasticLaw::Hertz {
+                    effective_youngs_modulus: youngs / (2.0 * (1.0 - poisson * poisson)),
+                    effective_shear_modulus: shear / (2.0 * (2.0 - poisson)),
+                };
+                (elastic, NormalDamping::Restitution(restitution))
+            }
+        };
+        Ok(Self {
+            elastic,
+            normal_damping,
+            tangential_damping_ratio,
+            friction,
+            rolling_friction,
+        })
+    }
+
+    /// A frictionless, undamped linear law (tests and analytic checks).
+    pub fn linear(normal_stiffness: Real, tangential_stiffness: Real, normal_damping: NormalDamping, friction: Real) -> Self {
+        Self {
+            elastic: ElasticLaw::Linear {
+                normal_stiffness,
+                tangential_stiffness,
+            },
+            normal_damping,
+            tangential_damping_ratio: 0.0,
+            friction,
+            rolling_friction: 0.0,
+        }
+    }
+
+    /// Duration of a binary collision for effective mass `effective_mass` and radius
+    /// `effective_radius`: analytic for the linear law, Hertz's at `impact_speed` otherwise.
+    /// `None` when the contact is overdamped (it never rebounds).
+    pub fn collision_time(&self, effective_mass: Real, effective_radius: Real, impact_speed: Real) -> Option<Real> {
+        match self.elastic {
+            ElasticLaw::Linear { normal_stiffness, .. } => {
+                let omega0_sq = normal_stiffness / effective_mass;
+                let eta = match self.normal_damping {
+                    NormalDamping::Absolute(c) => c / (2.0 * effective_mass),
+                    NormalDamping::MassSpecific(gamma) => gamma / 2.0,
+                    NormalDamping::Restitution(e) => damping_ratio_from_restitution(e) * omega0_sq.sqrt(),
+                };
+                let omega_sq = omega0_sq - eta * eta;
+                (omega_sq > 0.0).then(|| std::f64::consts::PI / omega_sq.sqrt())
+            }
+            ElasticLaw::Hertz { effective_youngs_modulus, .. } => {
+                // Elastic Hertz collision time, 2.87 (m*² / (R* E*² v))^(1/5).
+                let base = effective_mass * effective_mass
+                    / (effective_radius * effective_youngs_modulus * effective_youngs_modulus * impact_speed);
+                Some(2.868 * base.powf(0.2))
+            }
+        }
+    }
+}
+
+/// The material pairs of a world: particle–particle by (material, material) and
+/// particle–wall by (particle material, wall material).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct MaterialTable {
+    pub particle_materials: usize,
+    pub wall_materials: usize,
+    pub particle_particle: Vec<PairLaw>,
+    pub particle_wall: Vec<PairLaw>,
+}
+
+impl MaterialTable {
+    /// One particle material and one wall material.
+    pub fn single(particle_particle: PairLaw, particle_wall: PairLaw) -> Self {
+        Self {
+            particle_materials: 1,
+            wall_materials: 1,
+            particle_particle: vec![particle_particle],
+            particle_wall: vec![particle_wall],
+        }
+    }
+
+    #[inline(always)]
+    pub fn particle_pair(&self, a: u16, b: u16) -> &PairLaw {
+        &self.particle_particle[a as usize * self.particle_materials + b as usize]
+    }
+
+    #[inline(always)]
+    pub fn wall_pair(&self, particle: u16, wall: u16) -> &PairLaw {
+        &self.particle_wall[particle as usize * self.wall_materials + wall as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn restitution_and_damping_ratio_round_trip() {
+        for e in [0.1, 0.5, 0.9, 0.99] {
+            let zeta = damping_ratio_from_restitution(e);
+            // e = exp(−ζπ/√(1−ζ²))
+            let back = (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+            assert!((back - e).abs() < 1e-12, "{e} -> {back}");
+        }
+    }
+
+    #[test]
+    fn paper_time_step_is_a_small_fraction_of_the_collision_time() {
+        let config = crate::config::Config::paper();
+        let law = PairLaw::from_config(config.contact.model, &config.contact.particle_particle, "contact.particle_particle").unwrap();
+        let radius = 0.003;
+        let mass = 1033.0 * 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
+        let tc = law.collision_time(mass / 2.0, radius / 2.0, 1.0).unwrap();
+        let ratio = tc / config.time_step_s;
+        assert!((20.0..40.0).contains(&ratio), "t_c/dt = {ratio}");
+    }
+}

@@ -1,0 +1,302 @@
+//! Neighbour search: a linked-cell grid feeds a Verlet list with a skin. The list is rebuilt
+//! only when some particle (or wall) has moved more than half the skin. Tangential history is
+//! keyed by pair (first < second) and carried across rebuilds by a merge of sorted lists.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::StepError;
+use crate::math::{Real, Vector3};
+use crate::particles::ParticleSet;
+use crate::walls::WallSet;
+
+/// Walls one particle may touch at once (a sphere in a corner of the hopper and the insert).
+pub const MAX_WALL_CONTACTS: usize = 6;
+
+/// One candidate wall contact of a particle: its history and, after a step, its force.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+pub struct WallContact {
+    pub wall: u16,
+    pub segment: u16,
+    pub in_contact: bool,
+    /// Tangential spring (history).
+    pub spring: Vector3,
+    /// Force on the particle this step.
+    pub force: Vector3,
+    pub normal_force: Real,
+}
+
+/// The Verlet list and its contact history: state, saved in checkpoints.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ContactSet {
+    pub skin: Real,
+    /// Pair k is (first[k], second[k]), first < second, sorted by (first, second).
+    pub first: Vec<u32>,
+    pub second: Vec<u32>,
+    /// Tangential spring of pair k.
+    pub spring: Vec<Vector3>,
+    /// Pairs whose first particle is i: first_offsets[i]..first_offsets[i+1].
+    pub first_offsets: Vec<u32>,
+    /// Pairs whose second particle is i: second_pairs[second_offsets[i]..second_offsets[i+1]].
+    pub second_offsets: Vec<u32>,
+    pub second_pairs: Vec<u32>,
+    /// Wall candidates, MAX_WALL_CONTACTS per particle; `wall_count[i]` of them are used.
+    pub wall_count: Vec<u8>,
+    pub wall_contacts: Vec<WallContact>,
+    /// Positions at the last rebuild.
+    pub reference_position: Vec<Vector3>,
+    /// Largest wall-surface displacement since the last rebuild.
+    pub wall_motion: Real,
+    /// False forces a rebuild before the next force evaluation.
+    pub valid: bool,
+    pub rebuilds: u64,
+}
+
+/// Scratch of the rebuild (not state).
+#[derive(Debug, Default)]
+pub struct NeighborScratch {
+    cell_start: Vec<u32>,
+    cell_particles: Vec<u32>,
+    particle_cell: Vec<u32>,
+    old_first: Vec<u32>,
+    old_second: Vec<u32>,
+    old_spring: Vec<Vector3>,
+    old_offsets: Vec<u32>,
+    old_wall_count: Vec<u8>,
+    old_wall_contacts: Vec<WallContact>,
+}
+
+impl ContactSet {
+    pub fn new(skin: Real) -> Self {
+        Self {
+            skin,
+            ..Self::default()
+        }
+    }
+
+    pub fn pair_count(&self) -> usize {
+        self.first.len()
+    }
+
+    /// True when some particle moved more than half the skin since the last rebuild.
+    pub fn needs_rebuild(&self, particles: &ParticleSet) -> bool {
+        if !self.valid || self.reference_position.len() != particles.len() {
+            return true;
+        }
+        let half_skin = 0.5 * self.skin;
+        let budget = half_skin - self.wall_motion;
+        if budget <= 0.0 {
+            return true;
+        }
+        let limit_sq = budget * budget;
+        let moved = |i: usize| (particles.position[i] - self.reference_position[i]).norm_squared() > limit_sq;
+        (0..particles.len()).any(|i| particles.flags[i] & crate::particles::flags::ACTIVE != 0 && moved(i))
+    }
+
+    /// Rebuilds the pair and wall lists, carrying tangential history over.
+    pub fn rebuild(&mut self, particles: &ParticleSet, walls: &WallSet, planar: bool, scratch: &mut NeighborScratch, step: u64) -> Result<(), StepError> {
+        let n = particles.len();
+        std::mem::swap(&mut self.first, &mut scratch.old_first);
+        std::mem::swap(&mut self.second, &mut scratch.old_second);
+        std::mem::swap(&mut self.spring, &mut scratch.old_spring);
+        std::mem::swap(&mut self.first_offsets, &mut scratch.old_offsets);
+        std::mem::swap(&mut self.wall_count, &mut scratch.old_wall_count);
+        std::mem::swap(&mut self.wall_contacts, &mut scratch.old_wall_contacts);
+        let had_history = scratch.old_offsets.len() == n + 1;
+        self.first.clear();
+        self.second.clear();
+        self.spring.clear();
+        self.first_offsets.clear();
+
+        // Linked cells over the active particles' bounding box.
+        let mut lo = Vector3::repeat(Real::INFINITY);
+        let mut hi = Vector3::repeat(Real::NEG_INFINITY);
+        let mut max_radius: Real = 0.0;
+        for i in 0..n {
+            if particles.is_active(i) {
+                lo = lo.inf(&particles.position[i]);
+                hi = hi.sup(&particles.position[i]);
+                max_radius = max_radius.max(particles.radius[i]);
+            }
+        }
+        let mut cell = 2.0 * max_radius + self.skin;
+        let extent = if lo.x.is_finite() { hi - lo } else { Vector3::zeros() };
+        let dims = |cell: Real| -> [usize; 3] {
+            [
+                (extent.x / cell) as usize + 1,
+                if planar { 1 } else { (extent.y / cell) as usize + 1 },
+                (extent.z / cell) as usize + 1,
+            ]
+        };
+        // A few far-flung particles must not make the grid huge.
+        while {
+            let d = dims(cell);
+            d[0] * d[1] * d[2] > 4 * n + 64
+        } {
+            cell *= 1.5;
+        }
+        let [nx, ny, nz] = dims(cell);
+        let cells = nx * ny * nz;
+        let cell_of = |p: &Vector3| -> usize {
+            let cx = (((p.x - lo.x) / cell) as usize).min(nx - 1);
+            let cy = if planar { 0 } else { (((p.y - lo.y) / cell) as usize).min(ny - 1) };
+            let cz = (((p.z - lo.z) / cell) as usize).min(nz - 1);
+            (cz * ny + cy) * nx + cx
+        };
+        scratch.cell_start.clear();
+        scratch.cell_start.resize(cells + 1, 0);
+        scratch.particle_cell.clear();
+        scratch.particle_cell.resize(n, u32::MAX);
+        for i in 0..n {
+            if particles.is_active(i) {
+                let c = cell_of(&particles.position[i]);
+                scratch.particle_cell[i] = c as u32;
+                scratch.cell_start[c + 1] += 1;
+            }
+        }
+        for c in 0..cells {
+            scratch.cell_start[c + 1] += scratch.cell_start[c];
+        }
+        let active = scratch.cell_start[cells] as usize;
+        scratch.cell_particles.clear();
+        scratch.cell_particles.resize(active, 0);
+        {
+            // Fill using cell_start as moving cursors, then restore.
+            for i in 0..n {
+                let c = scratch.particle_cell[i];
+                if c != u32::MAX {
+                    let slot = &mut scratch.cell_start[c as usize];
+                    scratch.cell_particles[*slot as usize] = i as u32;
+                    *slot += 1;
+                }
+            }
+            for c in (1..=cells).rev() {
+                scratch.cell_start[c] = scratch.cell_start[c - 1];
+            }
+            scratch.cell_start[0] = 0;
+        }
+
+        let (ky, ky_span) = if planar { (0usize, 0usize) } else { (1, 1) };
+        for i in 0..n {
+            self.first_offsets.push(self.first.len() as u32);
+            let c = scratch.particle_cell[i];
+            if c == u32::MAX {
+                continue;
+            }
+            let c = c as usize;
+            let (cx, cy, cz) = (c % nx, (c / nx) % ny, c / (nx * ny));
+            let start = self.first.len();
+            let pi = particles.position[i];
+            let ri = particles.radius[i];
+            for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+                for y in cy.saturating_sub(ky)..=(cy + ky_span).min(ny - 1) {
+                    for x in cx.saturating_sub(1)..=(cx + 1).min(nx - 1) {
+                        let other = (z * ny + y) * nx + x;
+                        let range = scratch.cell_start[other] as usize..scratch.cell_start[other + 1] as usize;
+                        for &j in &scratch.cell_particles[range] {
+                            if j as usize <= i {
+                                continue;
+                            }
+                            let reach = ri + particles.radius[j as usize] + self.skin;
+                            if (pi - particles.position[j as usize]).norm_squared() < reach * reach {
+                                self.first.push(i as u32);
+                                self.second.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            self.second[start..].sort_unstable();
+            // Carry the springs of pairs that persist (both lists sorted by second).
+            let mut old = if had_history {
+                scratch.old_offsets[i] as usize..scratch.old_offsets[i + 1] as usize
+            } else {
+                0..0
+            };
+            for k in start..self.second.len() {
+                let j = self.second[k];
+                while old.start < old.end && scratch.old_second[old.start] < j {
+                    old.start += 1;
+                }
+                let carried = if old.start < old.end && scratch.old_second[old.start] == j {
+                    scratch.old_spring[old.start]
+                } else {
+                    Vector3::zeros()
+                };
+                self.spring.push(carried);
+            }
+        }
+        self.first_offsets.push(self.first.len() as u32);
+
+        // Pairs by their second particle, in pair order.
+        self.second_offsets.clear();
+        self.second_offsets.resize(n + 1, 0);
+        for &j in &self.second {
+            self.second_offsets[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.second_offsets[i + 1] += self.second_offsets[i];
+        }
+        self.second_pairs.clear();
+        self.second_pairs.resize(self.first.len(), 0);
+        {
+            let cursor = &mut scratch.particle_cell; // reuse as a cursor array
+            cursor.clear();
+            cursor.extend_from_slice(&self.second_offsets[..n]);
+            for (k, &j) in self.second.iter().enumerate() {
+                let slot = &mut cursor[j as usize];
+                self.second_pairs[*slot as usize] = k as u32;
+                *slot += 1;
+            }
+        }
+
+        // Wall candidates, history merged by wall id.
+        self.wall_count.clear();
+        self.wall_count.resize(n, 0);
+        self.wall_contacts.clear();
+        self.wall_contacts.resize(n * MAX_WALL_CONTACTS, WallContact::default());
+        let old_walls = had_history && scratch.old_wall_count.len() == n;
+        for i in 0..n {
+            if !particles.is_active(i) {
+                continue;
+            }
+            let range = particles.radius[i] + self.skin;
+            let mut count = 0usize;
+            for (w, wall) in walls.walls.iter().enumerate() {
+                if !wall.enabled {
+                    continue;
+                }
+                if wall.geometry.closest_point(&particles.position[i], range).is_none() {
+                    continue;
+                }
+                if count == MAX_WALL_CONTACTS {
+                    return Err(StepError::TooManyWallContacts {
+                        step,
+                        particle: i,
+                        capacity: MAX_WALL_CONTACTS,
+                    });
+                }
+                let mut entry = WallContact {
+                    wall: w as u16,
+                    ..WallContact::default()
+                };
+                if old_walls {
+                    let base = i * MAX_WALL_CONTACTS;
+                    let old = &scratch.old_wall_contacts[base..base + scratch.old_wall_count[i] as usize];
+                    if let Some(previous) = old.iter().find(|c| c.wall == w as u16) {
+                        entry.spring = previous.spring;
+                    }
+                }
+                self.wall_contacts[i * MAX_WALL_CONTACTS + count] = entry;
+                count += 1;
+            }
+            self.wall_count[i] = count as u8;
+        }
+
+        self.reference_position.clear();
+        self.reference_position.extend_from_slice(&particles.position);
+        self.wall_motion = 0.0;
+        self.valid = true;
+        self.rebuilds += 1;
+        Ok(())
+    }
+}

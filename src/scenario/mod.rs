@@ -1,0 +1,3 @@
+//! Ready scenarios built on the physics core.
+
+pub mod silo;

@@ -1,0 +1,676 @@
+//! The world: particle and wall sets, their contacts, and `step()` as a short list of named,
+//! timed stages. State lives in the sets; scratch lives in the [`Pipeline`].
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::contact::{self, ContactKinematics};
+use crate::error::{CheckpointError, ConfigError, StepError};
+use crate::integrator;
+use crate::materials::{ElasticLaw, MaterialTable};
+use crate::math::{Real, Vector3};
+use crate::neighbors::{ContactSet, NeighborScratch, MAX_WALL_CONTACTS};
+#[cfg(feature = "parallel")]
+use rayon::prelude::*;
+
+use crate::parallel::{par_chunks_mut, par_iter_mut, WorkerPool};
+use crate::particles::{flags, ParticleSet};
+use crate::walls::WallSet;
+
+/// Solver settings that do not belong to any set.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SolverSettings {
+    pub time_step: Real,
+    pub gravity: Vector3,
+    /// Motion in the x–z plane only, rotation about y only (LAMMPS `enforce2d`).
+    pub planar: bool,
+    /// Verlet skin (m).
+    pub skin: Real,
+    /// Overlap / smaller radius that stops the run.
+    pub max_overlap_fraction: Real,
+    /// Impact speed for the Hertzian collision-time estimate.
+    pub impact_speed: Real,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            time_step: 1e-5,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            planar: false,
+            skin: 0.001,
+            max_overlap_fraction: 0.5,
+            impact_speed: 2.0,
+        }
+    }
+}
+
+/// The stages of one step, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    KickDrift,
+    MoveWalls,
+    Neighbors,
+    PairForces,
+    ParticleForces,
+    WallTally,
+    Kick,
+    Checks,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 8] = [
+        Stage::KickDrift,
+        Stage::MoveWalls,
+        Stage::Neighbors,
+        Stage::PairForces,
+        Stage::ParticleForces,
+        Stage::WallTally,
+        Stage::Kick,
+        Stage::Checks,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::KickDrift => "kick_drift",
+            Stage::MoveWalls => "move_walls",
+            Stage::Neighbors => "neighbors",
+            Stage::PairForces => "pair_forces",
+            Stage::ParticleForces => "particle_forces",
+            Stage::WallTally => "wall_tally",
+            Stage::Kick => "kick",
+            Stage::Checks => "checks",
+        }
+    }
+}
+
+/// Accumulated wall-clock time per stage.
+#[derive(Clone, Debug, Default)]
+pub struct StageTimings {
+    pub seconds: [f64; 8],
+    pub steps: u64,
+}
+
+impl StageTimings {
+    pub fn total(&self) -> f64 {
+        self.seconds.iter().sum()
+    }
+
+    pub fn report(&self) -> Vec<(&'static str, f64)> {
+        Stage::ALL.iter().map(|s| (s.name(), self.seconds[*s as usize])).collect()
+    }
+}
+
+/// Per-pair result of the pair stage, gathered per particle in a fixed order afterwards
+/// (which keeps the sums independent of the thread count).
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOutput {
+    force: Vector3,
+    torque_first: Vector3,
+    torque_second: Vector3,
+    overlap_fraction: Real,
+}
+
+/// Scratch of the step: buffers, the worker pool and the stage timers.
+#[derive(Debug, Default)]
+pub struct Pipeline {
+    pool: WorkerPool,
+    neighbor_scratch: NeighborScratch,
+    pair_output: Vec<PairOutput>,
+    /// Worst overlap fraction of each particle this step (NaN: non-finite force).
+    health: Vec<Real>,
+    pub timings: StageTimings,
+}
+
+impl Pipeline {
+    pub fn new(threads: usize) -> Self {
+        Self {
+            pool: WorkerPool::new(threads),
+            ..Self::default()
+        }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.threads()
+    }
+}
+
+/// Sets up a world: particles, walls, materials, settings; checks them on `build`.
+#[derive(Default)]
+pub struct WorldBuilder {
+    particles: ParticleSet,
+    walls: WallSet,
+    materials: MaterialTable,
+    settings: SolverSettings,
+    threads: usize,
+}
+
+impl WorldBuilder {
+    pub fn new(settings: SolverSettings) -> Self {
+        Self {
+            settings,
+            ..Self::default()
+        }
+    }
+
+    pub fn particles(mut self, particles: ParticleSet) -> Self {
+        self.particles = particles;
+        self
+    }
+
+    pub fn walls(mut self, walls: WallSet) -> Self {
+        self.walls = walls;
+        self
+    }
+
+    pub fn materials(mut self, materials: MaterialTable) -> Self {
+        self.materials = materials;
+        self
+    }
+
+    /// Worker threads; 0 = all cores.
+    pub fn threads(mut self, threads: usize) -> Self {
+        self.threads = threads;
+        self
+    }
+
+    /// Checks the time step against the collision time and refuses overlapping particles.
+    pub fn build(self) -> Result<World, ConfigError> {
+        integrator::check_time_step(self.settings.time_step, &self.particles, &self.materials, self.settings.impact_speed)?;
+        for (i, &m) in self.particles.material.iter().enumerate() {
+            if m as usize >= self.materials.particle_materials {
+                return Err(ConfigError::OutOfRange {
+                    key: format!("particle {i} material"),
+                    value: m.to_string(),
+                    range: format!("[0, {})", self.materials.particle_materials),
+                });
+            }
+        }
+        let mut world = World {
+            particles: self.particles,
+            walls: self.walls,
+            contacts: ContactSet::new(self.settings.skin),
+            materials: self.materials,
+            settings: self.settings,
+            time: 0.0,
+            step_count: 0,
+            pipeline: Pipeline::new(self.threads),
+        };
+        if world.settings.planar {
+            integrator::enforce_planar(&mut world.particles);
+        }
+        world.refresh_contacts().map_err(|e| ConfigError::Infeasible {
+            key: "particles".into(),
+            reason: e.to_string(),
+        })?;
+        if let Some((i, j, overlap)) = world.worst_pair_overlap() {
+            return Err(ConfigError::Infeasible {
+                key: "particles".into(),
+                reason: format!("initial particles {i} and {j} overlap by {overlap:e} m; insert them without overlap"),
+            });
+        }
+        Ok(world)
+    }
+}
+
+/// The simulated world.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct World {
+    pub particles: ParticleSet,
+    pub walls: WallSet,
+    pub contacts: ContactSet,
+    pub materials: MaterialTable,
+    pub settings: SolverSettings,
+    pub time: Real,
+    pub step_count: u64,
+    #[serde(skip)]
+    pipeline: Pipeline,
+}
+
+const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM1";
+
+impl World {
+    /// Advances by one time step.
+    pub fn step(&mut self) -> Result<(), StepError> {
+        let pool = std::mem::take(&mut self.pipeline.pool);
+        let result = pool.install(|| self.step_stages());
+        self.pipeline.pool = pool;
+        result
+    }
+
+    fn step_stages(&mut self) -> Result<(), StepError> {
+        let dt = self.settings.time_step;
+        let planar = self.settings.planar;
+        let mut clock = Instant::now();
+        let mut lap = |timings: &mut StageTimings, stage: Stage| {
+            let now = Instant::now();
+            timings.seconds[stage as usize] += (now - clock).as_secs_f64();
+            clock = now;
+        };
+        let mut timings = std::mem::take(&mut self.pipeline.timings);
+
+        integrator::kick_and_drift(&mut self.particles, dt, planar);
+        lap(&mut timings, Stage::KickDrift);
+
+        self.move_walls(dt);
+        lap(&mut timings, Stage::MoveWalls);
+
+        let rebuild = self.contacts.needs_rebuild(&self.particles);
+        if rebuild {
+            self.contacts
+                .rebuild(&self.particles, &self.walls, planar, &mut self.pipeline.neighbor_scratch, self.step_count)?;
+        }
+        lap(&mut timings, Stage::Neighbors);
+
+        self.pair_forces();
+        lap(&mut timings, Stage::PairForces);
+
+        self.particle_forces();
+        lap(&mut timings, Stage::ParticleForces);
+
+        self.tally_walls();
+        lap(&mut timings, Stage::WallTally);
+
+        integrator::kick(&mut self.particles, dt, planar);
+        lap(&mut timings, Stage::Kick);
+
+        let checked = self.check_health();
+        lap(&mut timings, Stage::Checks);
+        timings.steps += 1;
+        self.pipeline.timings = timings;
+        checked?;
+
+        self.time += dt;
+        self.step_count += 1;
+        Ok(())
+    }
+
+    /// Prescribed wall motion: translation, and the insert's vertex motion.
+    fn move_walls(&mut self, dt: Real) {
+        let mut largest: Real = 0.0;
+        for wall in &mut self.walls.walls {
+            let speed = wall.velocity.norm();
+            if speed > 0.0 {
+                let displacement = wall.velocity * dt;
+                wall.geometry.translate(&displacement);
+            }
+            let mut vertex_speed: Real = 0.0;
+            if let crate::walls::WallGeometry::Profile(profile) = &mut wall.geometry {
+                for (v, u) in profile.vertices.iter_mut().zip(&profile.vertex_velocities) {
+                    v[0] += u[0] * dt;
+                    v[1] += u[1] * dt;
+                    vertex_speed = vertex_speed.max((u[0] * u[0] + u[1] * u[1]).sqrt());
+                }
+            }
+            if wall.enabled {
+                largest = largest.max((speed + vertex_speed) * dt);
+            }
+        }
+        self.contacts.wall_motion += largest;
+    }
+
+    fn pair_forces(&mut self) {
+        let dt = self.settings.time_step;
+        let pairs = self.contacts.pair_count();
+        self.pipeline.pair_output.resize(pairs, PairOutput::default());
+        let ParticleSet {
+            position,
+            velocity,
+            angular_velocity,
+            radius,
+            mass,
+            material,
+            ..
+        } = &self.particles;
+        let ContactSet { first, second, spring, .. } = &mut self.contacts;
+        let materials = &self.materials;
+        par_iter_mut!(spring)
+            .zip(par_iter_mut!(self.pipeline.pair_output))
+            .enumerate()
+            .for_each(|(k, (spring, out))| {
+                let i = first[k] as usize;
+                let j = second[k] as usize;
+                let offset = position[i] - position[j];
+                let reach = radius[i] + radius[j];
+                let distance_sq = offset.norm_squared();
+                if distance_sq >= reach * reach {
+                    *spring = Vector3::zeros();
+                    *out = PairOutput::default();
+                    return;
+                }
+                let distance = distance_sq.sqrt();
+                let normal = if distance > 0.0 { offset / distance } else { Vector3::z() };
+                let overlap = reach - distance;
+                // Lever arms to the contact point, which sits in the middle of the overlap.
+                let lever_i = radius[i] - 0.5 * overlap;
+                let lever_j = radius[j] - 0.5 * overlap;
+                let relative_velocity =
+                    velocity[i] - velocity[j] - (angular_velocity[i] * lever_i + angular_velocity[j] * lever_j).cross(&normal);
+                let kinematics = ContactKinematics {
+                    normal,
+                    overlap,
+                    relative_velocity,
+                    relative_angular_velocity: angular_velocity[i] - angular_velocity[j],
+                    effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
+                    effective_radius: radius[i] * radius[j] / (radius[i] + radius[j]),
+                };
+                let law = materials.particle_pair(material[i], material[j]);
+                let result = contact::evaluate(law, &kinematics, spring, dt);
+                // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would be
+                // a moment about the origin): the tangential force acts at the contact point.
+                let arm = normal.cross(&result.tangential_force);
+                *out = PairOutput {
+                    force: result.force,
+                    torque_first: -arm * lever_i + result.rolling_torque,
+                    torque_second: -arm * lever_j - result.rolling_torque,
+                    overlap_fraction: overlap / radius[i].min(radius[j]),
+                };
+            });
+    }
+
+    /// Gathers pair forces per particle in a fixed order, adds wall contacts and gravity.
+    fn particle_forces(&mut self) {
+        let dt = self.settings.time_step;
+        let gravity = self.settings.gravity;
+        let n = self.particles.len();
+        self.pipeline.health.resize(n, 0.0);
+        let ParticleSet {
+            position,
+            velocity,
+            angular_velocity,
+            force,
+            torque,
+            radius,
+            mass,
+            material,
+            flags: state,
+            ..
+        } = &mut self.particles;
+        let (position, velocity, angular_velocity, radius, mass, material, state) =
+            (&*position, &*velocity, &*angular_velocity, &*radius, &*mass, &*material, &*state);
+        let ContactSet {
+            first_offsets,
+            second_offsets,
+            second_pairs,
+            wall_count,
+            wall_contacts,
+            ..
+        } = &mut self.contacts;
+        let (first_offsets, second_offsets, second_pairs, wall_count) = (&*first_offsets, &*second_offsets, &*second_pairs, &*wall_count);
+        let pair_output = &self.pipeline.pair_output;
+        let walls = &self.walls;
+        let materials = &self.materials;
+        par_iter_mut!(force)
+            .zip(par_iter_mut!(torque))
+            .zip(par_chunks_mut!(wall_contacts, MAX_WALL_CONTACTS))
+            .zip(par_iter_mut!(self.pipeline.health))
+            .enumerate()
+            .for_each(|(i, (((f, t), wall_slots), health))| {
+                if state[i] & flags::ACTIVE == 0 {
+                    *f = Vector3::zeros();
+                    *t = Vector3::zeros();
+                    *health = 0.0;
+                    return;
+                }
+                let mut total_force = gravity * mass[i];
+                let mut total_torque = Vector3::zeros();
+                let mut worst: Real = 0.0;
+                for out in &pair_output[first_offsets[i] as usize..first_offsets[i + 1] as usize] {
+                    total_force += out.force;
+                    total_torque += out.torque_first;
+                    worst = worst.max(out.overlap_fraction);
+                }
+                for &k in &second_pairs[second_offsets[i] as usize..second_offsets[i + 1] as usize] {
+                    let out = &pair_output[k as usize];
+                    total_force -= out.force;
+                    total_torque += out.torque_second;
+                    worst = worst.max(out.overlap_fraction);
+                }
+                for slot in &mut wall_slots[..wall_count[i] as usize] {
+                    let wall = &walls.walls[slot.wall as usize];
+                    let hit = if wall.enabled {
+                        wall.geometry.closest_point(&position[i], radius[i])
+                    } else {
+                        None
+                    };
+                    let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
+                        slot.in_contact = false;
+                        slot.spring = Vector3::zeros();
+                        slot.force = Vector3::zeros();
+                        slot.normal_force = 0.0;
+                        continue;
+                    };
+                    let overlap = radius[i] - hit.distance;
+                    let lever = hit.distance.max(0.0);
+                    let wall_velocity = wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
+                    let relative_velocity = velocity[i] - wall_velocity - (angular_velocity[i] * lever).cross(&hit.normal);
+                    let kinematics = ContactKinematics {
+                        normal: hit.normal,
+                        overlap,
+                        relative_velocity,
+                        relative_angular_velocity: angular_velocity[i],
+                        effective_mass: mass[i],
+                        effective_radius: radius[i],
+                    };
+                    let law = materials.wall_pair(material[i], wall.material);
+                    let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
+                    total_force += result.force;
+                    total_torque += -hit.normal.cross(&result.tangential_force) * lever + result.rolling_torque;
+                    worst = worst.max(overlap / radius[i]);
+                    slot.in_contact = true;
+                    slot.segment = hit.segment;
+                    slot.force = result.force;
+                    slot.normal_force = result.normal_force;
+                }
+                *health = if total_force.iter().all(|x| x.is_finite()) && position[i].iter().all(|x| x.is_finite()) {
+                    worst
+                } else {
+                    Real::NAN
+                };
+                *f = total_force;
+                *t = total_torque;
+            });
+    }
+
+    /// Per-segment wall forces, summed in particle order (deterministic).
+    fn tally_walls(&mut self) {
+        for wall in &mut self.walls.walls {
+            wall.segment_normal_force.iter_mut().for_each(|f| *f = 0.0);
+            wall.segment_force.iter_mut().for_each(|f| *f = Vector3::zeros());
+        }
+        let contacts = &self.contacts;
+        for i in 0..self.particles.len() {
+            let count = contacts.wall_count.get(i).copied().unwrap_or(0) as usize;
+            let base = i * MAX_WALL_CONTACTS;
+            for slot in &contacts.wall_contacts[base..base + count] {
+                if slot.in_contact {
+                    let wall = &mut self.walls.walls[slot.wall as usize];
+                    let segment = slot.segment as usize;
+                    wall.segment_normal_force[segment] += slot.normal_force;
+                    wall.segment_force[segment] -= slot.force;
+                }
+            }
+        }
+        for wall in &mut self.walls.walls {
+            for (acc, f) in wall.accumulated_normal_force.iter_mut().zip(&wall.segment_normal_force) {
+                *acc += f;
+            }
+            for (acc, f) in wall.accumulated_force.iter_mut().zip(&wall.segment_force) {
+                *acc += f;
+            }
+            wall.accumulated_steps += 1;
+        }
+    }
+
+    fn check_health(&self) -> Result<(), StepError> {
+        let limit = self.settings.max_overlap_fraction;
+        let Some(i) = self.pipeline.health.iter().position(|h| !(*h <= limit)) else {
+            return Ok(());
+        };
+        let cause = self.likely_cause();
+        let health = self.pipeline.health[i];
+        if health.is_nan() {
+            return Err(StepError::NonFinite {
+                step: self.step_count,
+                particle: i,
+                quantity: "force or position",
+                cause,
+            });
+        }
+        Err(StepError::ExcessiveOverlap {
+            step: self.step_count,
+            between: format!("particle {i} and a neighbour or wall (position {:?})", self.particles.position[i].as_slice()),
+            overlap_fraction: health,
+            limit,
+            cause,
+        })
+    }
+
+    fn likely_cause(&self) -> String {
+        match integrator::shortest_collision_time(&self.particles, &self.materials, self.settings.impact_speed) {
+            Some((tc, pair)) => format!(
+                "time step {:e} s is t_c/{:.1} of the {pair} contact; reduce time_step_s or raise the normal stiffness (soft contacts let particles pass through each other under load)",
+                self.settings.time_step,
+                tc / self.settings.time_step
+            ),
+            None => "no contact law".to_string(),
+        }
+    }
+
+    /// Rebuilds the neighbour lists now (after particles were added, moved or removed).
+    pub fn refresh_contacts(&mut self) -> Result<(), StepError> {
+        self.contacts
+            .rebuild(&self.particles, &self.walls, self.settings.planar, &mut self.pipeline.neighbor_scratch, self.step_count)
+    }
+
+    /// The most overlapping pair, if any pair overlaps.
+    pub fn worst_pair_overlap(&self) -> Option<(usize, usize, Real)> {
+        let mut worst: Option<(usize, usize, Real)> = None;
+        for k in 0..self.contacts.pair_count() {
+            let (i, j) = (self.contacts.first[k] as usize, self.contacts.second[k] as usize);
+            let overlap = self.particles.radius[i] + self.particles.radius[j] - (self.particles.position[i] - self.particles.position[j]).norm();
+            if overlap > 0.0 && worst.is_none_or(|(_, _, w)| overlap > w) {
+                worst = Some((i, j, overlap));
+            }
+        }
+        worst
+    }
+
+    /// Takes particle i out of the simulation (discharged).
+    pub fn deactivate(&mut self, i: usize) {
+        self.particles.deactivate(i);
+        self.contacts.valid = false;
+    }
+
+    /// Puts particle i back at `position` with `velocity` (recirculation).
+    pub fn reinsert(&mut self, i: usize, position: Vector3, velocity: Vector3) {
+        self.particles.position[i] = position;
+        self.particles.velocity[i] = velocity;
+        self.particles.angular_velocity[i] = Vector3::zeros();
+        self.particles.flags[i] = (self.particles.flags[i] | flags::ACTIVE | flags::RECIRCULATED) & !flags::DISCHARGED;
+        self.contacts.valid = false;
+    }
+
+    /// Switches a wall on or off (the outlet plug).
+    pub fn set_wall_enabled(&mut self, wall: u16, enabled: bool) {
+        self.walls.get_mut(wall).enabled = enabled;
+        self.contacts.valid = false;
+    }
+
+    /// Elastic energy stored in the normal springs of the linear law (for energy checks).
+    pub fn normal_spring_energy(&self) -> Real {
+        let mut energy = 0.0;
+        for k in 0..self.contacts.pair_count() {
+            let (i, j) = (self.contacts.first[k] as usize, self.contacts.second[k] as usize);
+            let overlap = self.particles.radius[i] + self.particles.radius[j] - (self.particles.position[i] - self.particles.position[j]).norm();
+            if overlap > 0.0 {
+                if let ElasticLaw::Linear { normal_stiffness, .. } = self.materials.particle_pair(self.particles.material[i], self.particles.material[j]).elastic {
+                    energy += 0.5 * normal_stiffness * overlap * overlap;
+                }
+            }
+        }
+        for i in 0..self.particles.len() {
+            if !self.particles.is_active(i) {
+                continue;
+            }
+            for wall in &self.walls.walls {
+                if !wall.enabled {
+                    continue;
+                }
+                if let Some(hit) = wall.geometry.closest_point(&self.particles.position[i], self.particles.radius[i]) {
+                    let overlap = self.particles.radius[i] - hit.distance;
+                    if overlap > 0.0 {
+                        if let ElasticLaw::Linear { normal_stiffness, .. } = self.materials.wall_pair(self.particles.material[i], wall.material).elastic {
+                            energy += 0.5 * normal_stiffness * overlap * overlap;
+                        }
+                    }
+                }
+            }
+        }
+        energy
+    }
+
+    /// Gravitational potential energy of the active particles (zero at z = 0).
+    pub fn gravitational_energy(&self) -> Real {
+        (0..self.particles.len())
+            .filter(|&i| self.particles.is_active(i))
+            .map(|i| -self.particles.mass[i] * self.settings.gravity.dot(&self.particles.position[i]))
+            .sum()
+    }
+
+    pub fn timings(&self) -> &StageTimings {
+        &self.pipeline.timings
+    }
+
+    pub fn reset_timings(&mut self) {
+        self.pipeline.timings = StageTimings::default();
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pipeline.threads()
+    }
+
+    /// Replaces the worker pool.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.pipeline.pool = WorkerPool::new(threads);
+    }
+
+    /// Writes the full state (particles, walls, contact history, time) to `path`.
+    pub fn save_checkpoint(&self, path: &std::path::Path) -> Result<(), CheckpointError> {
+        let io = |source| CheckpointError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let mut bytes = CHECKPOINT_MAGIC.to_vec();
+        bincode::serialize_into(&mut bytes, self).map_err(|e| CheckpointError::Format {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        // Write then rename, so that a crash never leaves half a checkpoint under the name.
+        let partial = path.with_extension("partial");
+        std::fs::write(&partial, &bytes).map_err(io)?;
+        std::fs::rename(&partial, path).map_err(io)
+    }
+
+    /// Restores a world saved by [`World::save_checkpoint`].
+    pub fn load_checkpoint(path: &std::path::Path, threads: usize) -> Result<World, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let format = |message: String| CheckpointError::Format {
+            path: path.display().to_string(),
+            message,
+        };
+        if !bytes.starts_with(CHECKPOINT_MAGIC) {
+            return Err(format("missing SILODEM1 header".into()));
+        }
+        let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..]).map_err(|e| format(e.to_string()))?;
+        world.pipeline = Pipeline::new(threads);
+        Ok(world)
+    }
+}
