@@ -421,7 +421,9 @@ impl ParameterValue {
             ParameterValue::Integer(i) => Json::from(*i),
             ParameterValue::Double(d) => Json::from(*d),
             ParameterValue::String(s) => Json::String(s.clone()),
-            ParameterValue::DoubleArray(v) => Json::Array(v.iter().map(|d| Json::from(*d)).collect()),
+            ParameterValue::DoubleArray(v) => {
+                Json::Array(v.iter().map(|d| Json::from(*d)).collect())
+            }
         }
     }
 
@@ -504,7 +506,11 @@ const fn spec(
     }
 }
 
-const fn choice(key: &'static str, description: &'static str, choices: &'static [&'static str]) -> KeySpec {
+const fn choice(
+    key: &'static str,
+    description: &'static str,
+    choices: &'static [&'static str],
+) -> KeySpec {
     KeySpec {
         key,
         description,
@@ -519,70 +525,367 @@ const POS: f64 = f64::MAX;
 /// Description, range and liveness of every key: the single source for validation, `--help`
 /// output and the ROS 2 parameter descriptors. A key missing here fails a test.
 const KEY_SPECS: &[KeySpec] = &[
-    choice("silo.geometry", "planar slab (enforce2d) or cylindrical silo with conical hopper", &["planar", "cylindrical"]),
-    spec("silo.width_m", "bin width (planar) or diameter (cylindrical), m", Some((0.05, 20.0)), false),
-    spec("silo.height_m", "total height, hopper included, m", Some((0.05, 50.0)), false),
-    spec("silo.hopper_angle_deg", "hopper wall angle measured from the horizontal, deg", Some((5.0, 85.0)), false),
-    spec("silo.outlet_width_m", "outlet width (planar) or diameter (cylindrical), m", Some((0.001, 10.0)), false),
-    spec("silo.depth_m", "planar slab depth for pressure, m (0 = one largest diameter)", Some((0.0, 10.0)), false),
+    choice(
+        "silo.geometry",
+        "planar slab (enforce2d) or cylindrical silo with conical hopper",
+        &["planar", "cylindrical"],
+    ),
+    spec(
+        "silo.width_m",
+        "bin width (planar) or diameter (cylindrical), m",
+        Some((0.05, 20.0)),
+        false,
+    ),
+    spec(
+        "silo.height_m",
+        "total height, hopper included, m",
+        Some((0.05, 50.0)),
+        false,
+    ),
+    spec(
+        "silo.hopper_angle_deg",
+        "hopper wall angle measured from the horizontal, deg",
+        Some((5.0, 85.0)),
+        false,
+    ),
+    spec(
+        "silo.outlet_width_m",
+        "outlet width (planar) or diameter (cylindrical), m",
+        Some((0.001, 10.0)),
+        false,
+    ),
+    spec(
+        "silo.depth_m",
+        "planar slab depth for pressure, m (0 = one largest diameter)",
+        Some((0.0, 10.0)),
+        false,
+    ),
     spec("insert.enabled", "inverted-cone insert present", None, true),
-    spec("insert.vertex_angle_deg", "insert vertex angle, deg", Some((10.0, 170.0)), true),
-    spec("insert.base_radius_m", "insert base half-width (planar) or radius (3D), m", Some((0.001, 5.0)), true),
-    spec("insert.height_above_orifice_m", "height of the insert base above the orifice plane, m", Some((0.0, 50.0)), true),
+    spec(
+        "insert.vertex_angle_deg",
+        "insert vertex angle, deg",
+        Some((10.0, 170.0)),
+        true,
+    ),
+    spec(
+        "insert.base_radius_m",
+        "insert base half-width (planar) or radius (3D), m",
+        Some((0.001, 5.0)),
+        true,
+    ),
+    spec(
+        "insert.height_above_orifice_m",
+        "height of the insert base above the orifice plane, m",
+        Some((0.0, 50.0)),
+        true,
+    ),
     choice("insert.apex", "vertex pointing up or down", &["up", "down"]),
-    spec("insert.max_translation_speed_m_per_s", "speed bound of a live height change, m/s", Some((1e-6, 10.0)), false),
-    spec("insert.max_angle_rate_deg_per_s", "rate bound of a live vertex-angle change, deg/s", Some((1e-6, 1000.0)), false),
-    spec("particles.count", "number of spheres", Some((1.0, 1.0e8)), false),
-    spec("particles.diameters_m", "sphere diameters, equal numbers of each, m", Some((1e-5, 1.0)), false),
-    spec("particles.density_kg_m3", "particle density, kg/m³", Some((1.0, 30000.0)), false),
-    spec("particles.size_scale", "factor on every diameter", Some((0.01, 100.0)), false),
+    spec(
+        "insert.max_translation_speed_m_per_s",
+        "speed bound of a live height change, m/s",
+        Some((1e-6, 10.0)),
+        false,
+    ),
+    spec(
+        "insert.max_angle_rate_deg_per_s",
+        "rate bound of a live vertex-angle change, deg/s",
+        Some((1e-6, 1000.0)),
+        false,
+    ),
+    spec(
+        "particles.count",
+        "number of spheres",
+        Some((1.0, 1.0e8)),
+        false,
+    ),
+    spec(
+        "particles.diameters_m",
+        "sphere diameters, equal numbers of each, m",
+        Some((1e-5, 1.0)),
+        false,
+    ),
+    spec(
+        "particles.density_kg_m3",
+        "particle density, kg/m³",
+        Some((1.0, 30000.0)),
+        false,
+    ),
+    spec(
+        "particles.size_scale",
+        "factor on every diameter",
+        Some((0.01, 100.0)),
+        false,
+    ),
     choice("contact.model", "contact law", &["linear", "hertz_mindlin"]),
-    spec("contact.hertz_reference_speed_m_per_s", "impact speed for the Hertz time-step check, m/s", Some((1e-3, 1000.0)), false),
-    spec("contact.particle_particle.normal_stiffness_n_per_m", "particle-particle normal stiffness k_n, N/m", Some((1e-3, 1e12)), false),
-    spec("contact.particle_particle.normal_damping", "particle-particle normal damping (unit in normal_damping_unit)", Some((0.0, 1e9)), false),
-    choice("contact.particle_particle.normal_damping_unit", "per_s: force = γ m_eff v; n_s_per_m: force = c v; restitution", &["per_s", "n_s_per_m", "restitution"]),
-    spec("contact.particle_particle.tangential_stiffness_n_per_m", "particle-particle tangential stiffness k_s, N/m", Some((0.0, 1e12)), false),
-    spec("contact.particle_particle.tangential_damping_ratio", "tangential dashpot / normal dashpot", Some((0.0, 10.0)), false),
-    spec("contact.particle_particle.friction", "particle-particle friction coefficient μ", Some((0.0, 10.0)), false),
-    spec("contact.particle_particle.rolling_friction", "particle-particle rolling resistance μ_r", Some((0.0, 10.0)), false),
-    spec("contact.particle_particle.youngs_modulus_pa", "Hertz–Mindlin Young's modulus, Pa", Some((1.0, 1e13)), false),
-    spec("contact.particle_particle.poisson_ratio", "Hertz–Mindlin Poisson ratio", Some((0.0, 0.5)), false),
-    spec("contact.particle_particle.restitution", "Hertz–Mindlin coefficient of restitution", Some((0.01, 1.0)), false),
-    spec("contact.particle_wall.normal_stiffness_n_per_m", "particle-wall normal stiffness k_n, N/m", Some((1e-3, 1e12)), false),
-    spec("contact.particle_wall.normal_damping", "particle-wall normal damping (unit in normal_damping_unit)", Some((0.0, 1e9)), false),
-    choice("contact.particle_wall.normal_damping_unit", "per_s: force = γ m_eff v; n_s_per_m: force = c v; restitution", &["per_s", "n_s_per_m", "restitution"]),
-    spec("contact.particle_wall.tangential_stiffness_n_per_m", "particle-wall tangential stiffness k_s, N/m", Some((0.0, 1e12)), false),
-    spec("contact.particle_wall.tangential_damping_ratio", "tangential dashpot / normal dashpot", Some((0.0, 10.0)), false),
-    spec("contact.particle_wall.friction", "particle-wall friction coefficient μ", Some((0.0, 10.0)), false),
-    spec("contact.particle_wall.rolling_friction", "particle-wall rolling resistance μ_r", Some((0.0, 10.0)), false),
-    spec("contact.particle_wall.youngs_modulus_pa", "Hertz–Mindlin Young's modulus, Pa", Some((1.0, 1e13)), false),
-    spec("contact.particle_wall.poisson_ratio", "Hertz–Mindlin Poisson ratio", Some((0.0, 0.5)), false),
-    spec("contact.particle_wall.restitution", "Hertz–Mindlin coefficient of restitution", Some((0.01, 1.0)), false),
-    spec("time_step_s", "integration time step, s (refused above t_c/10)", Some((1e-12, 1.0)), false),
-    spec("gravity_m_per_s2", "gravitational acceleration (downward), m/s²", Some((0.0, 1000.0)), false),
-    spec("solver.skin_fraction", "Verlet skin / smallest diameter", Some((0.01, 2.0)), false),
-    spec("solver.max_overlap_fraction", "overlap / smaller radius that stops the run as unstable", Some((0.01, 2.0)), false),
-    spec("solver.threads", "worker threads (0 = all cores)", Some((0.0, 1024.0)), false),
-    spec("fill.settle_kinetic_energy_j", "settled when mean kinetic energy per particle is below, J", Some((0.0, POS)), false),
-    spec("fill.max_settle_time_s", "upper bound of the settling phase, s", Some((0.0, 1000.0)), false),
-    spec("fill.colour_layers", "alternating colour layers by initial height", Some((1.0, 1000.0)), false),
-    spec("fill.cache_dir", "directory of reusable settled fills ('' = off)", None, false),
-    spec("discharge.recirculate", "re-insert discharged particles at the top", None, true),
-    spec("discharge.removal_depth_m", "depth below the outlet at which a particle is discharged, m", Some((0.0, 10.0)), false),
-    spec("discharge.rate_window_s", "sliding window of the discharge rate, s", Some((1e-3, 1000.0)), false),
-    spec("pressure.segments", "segments per hopper wall, s1 at the outlet", Some((1.0, 1000.0)), false),
-    spec("pressure.sectors", "angular sectors per hopper ring (cylindrical)", Some((1.0, 360.0)), false),
-    spec("pressure.bin_segments", "segments per bin wall", Some((1.0, 1000.0)), false),
-    spec("measure.grid_cell_m", "velocity-field grid cell, m", Some((1e-4, 10.0)), false),
-    spec("measure.low_speed_fraction", "low-speed threshold / mean outlet speed", Some((0.0, 1.0)), false),
-    spec("measure.output_interval_s", "time-series output interval, s", Some((1e-5, 1000.0)), false),
-    spec("seed", "random seed of the fill", Some((0.0, 9.0e15)), false),
-    spec("publish_rate_hz", "topic publish rate in simulation time, Hz", Some((0.01, 10000.0)), true),
-    spec("real_time_factor", "pacing, simulated/wall seconds (0 = as fast as possible)", Some((0.0, 1000.0)), true),
+    spec(
+        "contact.hertz_reference_speed_m_per_s",
+        "impact speed for the Hertz time-step check, m/s",
+        Some((1e-3, 1000.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.normal_stiffness_n_per_m",
+        "particle-particle normal stiffness k_n, N/m",
+        Some((1e-3, 1e12)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.normal_damping",
+        "particle-particle normal damping (unit in normal_damping_unit)",
+        Some((0.0, 1e9)),
+        false,
+    ),
+    choice(
+        "contact.particle_particle.normal_damping_unit",
+        "per_s: force = γ m_eff v; n_s_per_m: force = c v; restitution",
+        &["per_s", "n_s_per_m", "restitution"],
+    ),
+    spec(
+        "contact.particle_particle.tangential_stiffness_n_per_m",
+        "particle-particle tangential stiffness k_s, N/m",
+        Some((0.0, 1e12)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.tangential_damping_ratio",
+        "tangential dashpot / normal dashpot",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.friction",
+        "particle-particle friction coefficient μ",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.rolling_friction",
+        "particle-particle rolling resistance μ_r",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.youngs_modulus_pa",
+        "Hertz–Mindlin Young's modulus, Pa",
+        Some((1.0, 1e13)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.poisson_ratio",
+        "Hertz–Mindlin Poisson ratio",
+        Some((0.0, 0.5)),
+        false,
+    ),
+    spec(
+        "contact.particle_particle.restitution",
+        "Hertz–Mindlin coefficient of restitution",
+        Some((0.01, 1.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.normal_stiffness_n_per_m",
+        "particle-wall normal stiffness k_n, N/m",
+        Some((1e-3, 1e12)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.normal_damping",
+        "particle-wall normal damping (unit in normal_damping_unit)",
+        Some((0.0, 1e9)),
+        false,
+    ),
+    choice(
+        "contact.particle_wall.normal_damping_unit",
+        "per_s: force = γ m_eff v; n_s_per_m: force = c v; restitution",
+        &["per_s", "n_s_per_m", "restitution"],
+    ),
+    spec(
+        "contact.particle_wall.tangential_stiffness_n_per_m",
+        "particle-wall tangential stiffness k_s, N/m",
+        Some((0.0, 1e12)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.tangential_damping_ratio",
+        "tangential dashpot / normal dashpot",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.friction",
+        "particle-wall friction coefficient μ",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.rolling_friction",
+        "particle-wall rolling resistance μ_r",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.youngs_modulus_pa",
+        "Hertz–Mindlin Young's modulus, Pa",
+        Some((1.0, 1e13)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.poisson_ratio",
+        "Hertz–Mindlin Poisson ratio",
+        Some((0.0, 0.5)),
+        false,
+    ),
+    spec(
+        "contact.particle_wall.restitution",
+        "Hertz–Mindlin coefficient of restitution",
+        Some((0.01, 1.0)),
+        false,
+    ),
+    spec(
+        "time_step_s",
+        "integration time step, s (refused above t_c/10)",
+        Some((1e-12, 1.0)),
+        false,
+    ),
+    spec(
+        "gravity_m_per_s2",
+        "gravitational acceleration (downward), m/s²",
+        Some((0.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "solver.skin_fraction",
+        "Verlet skin / smallest diameter",
+        Some((0.01, 2.0)),
+        false,
+    ),
+    spec(
+        "solver.max_overlap_fraction",
+        "overlap / smaller radius that stops the run as unstable",
+        Some((0.01, 2.0)),
+        false,
+    ),
+    spec(
+        "solver.threads",
+        "worker threads (0 = all cores)",
+        Some((0.0, 1024.0)),
+        false,
+    ),
+    spec(
+        "fill.settle_kinetic_energy_j",
+        "settled when mean kinetic energy per particle is below, J",
+        Some((0.0, POS)),
+        false,
+    ),
+    spec(
+        "fill.max_settle_time_s",
+        "upper bound of the settling phase, s",
+        Some((0.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "fill.colour_layers",
+        "alternating colour layers by initial height",
+        Some((1.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "fill.cache_dir",
+        "directory of reusable settled fills ('' = off)",
+        None,
+        false,
+    ),
+    spec(
+        "discharge.recirculate",
+        "re-insert discharged particles at the top",
+        None,
+        true,
+    ),
+    spec(
+        "discharge.removal_depth_m",
+        "depth below the outlet at which a particle is discharged, m",
+        Some((0.0, 10.0)),
+        false,
+    ),
+    spec(
+        "discharge.rate_window_s",
+        "sliding window of the discharge rate, s",
+        Some((1e-3, 1000.0)),
+        false,
+    ),
+    spec(
+        "pressure.segments",
+        "segments per hopper wall, s1 at the outlet",
+        Some((1.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "pressure.sectors",
+        "angular sectors per hopper ring (cylindrical)",
+        Some((1.0, 360.0)),
+        false,
+    ),
+    spec(
+        "pressure.bin_segments",
+        "segments per bin wall",
+        Some((1.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "measure.grid_cell_m",
+        "velocity-field grid cell, m",
+        Some((1e-4, 10.0)),
+        false,
+    ),
+    spec(
+        "measure.low_speed_fraction",
+        "low-speed threshold / mean outlet speed",
+        Some((0.0, 1.0)),
+        false,
+    ),
+    spec(
+        "measure.output_interval_s",
+        "time-series output interval, s",
+        Some((1e-5, 1000.0)),
+        false,
+    ),
+    spec(
+        "seed",
+        "random seed of the fill",
+        Some((0.0, 9.0e15)),
+        false,
+    ),
+    spec(
+        "publish_rate_hz",
+        "topic publish rate in simulation time, Hz",
+        Some((0.01, 10000.0)),
+        true,
+    ),
+    spec(
+        "real_time_factor",
+        "pacing, simulated/wall seconds (0 = as fast as possible)",
+        Some((0.0, 1000.0)),
+        true,
+    ),
     spec("paused", "solver paused", None, true),
-    spec("lock_parameters", "make every parameter read-only", None, false),
-    spec("shm.enabled", "publish particle state over iceoryx2", None, false),
-    spec("shm.publish_every_steps", "shared-memory frame interval, steps", Some((1.0, 1.0e9)), false),
+    spec(
+        "lock_parameters",
+        "make every parameter read-only",
+        None,
+        false,
+    ),
+    spec(
+        "shm.enabled",
+        "publish particle state over iceoryx2",
+        None,
+        false,
+    ),
+    spec(
+        "shm.publish_every_steps",
+        "shared-memory frame interval, steps",
+        Some((1.0, 1.0e9)),
+        false,
+    ),
 ];
 
 fn lookup<'a>(tree: &'a Json, key: &str) -> Option<&'a Json> {
@@ -590,14 +893,19 @@ fn lookup<'a>(tree: &'a Json, key: &str) -> Option<&'a Json> {
 }
 
 fn lookup_mut<'a>(tree: &'a mut Json, key: &str) -> Option<&'a mut Json> {
-    key.split('.').try_fold(tree, |node, part| node.get_mut(part))
+    key.split('.')
+        .try_fold(tree, |node, part| node.get_mut(part))
 }
 
 fn flatten(prefix: &str, node: &Json, out: &mut Vec<(String, Json)>) {
     match node {
         Json::Object(map) => {
             for (k, v) in map {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&key, v, out);
             }
         }
@@ -623,10 +931,11 @@ impl Config {
 
     /// Parses YAML onto the defaults; a partial file sets only the keys it names.
     pub fn from_yaml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let yaml: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Parse {
-            what: origin.to_string(),
-            message: e.to_string(),
-        })?;
+        let yaml: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| ConfigError::Parse {
+                what: origin.to_string(),
+                message: e.to_string(),
+            })?;
         let mut config = Self::default();
         if !yaml.is_null() {
             let json = serde_json::to_value(yaml).map_err(|e| ConfigError::Parse {
@@ -660,7 +969,8 @@ impl Config {
         let mut leaves = Vec::new();
         flatten("", overlay, &mut leaves);
         for (key, value) in leaves {
-            let info = Self::parameter_info(&key).ok_or_else(|| ConfigError::UnknownKey { key: key.clone() })?;
+            let info = Self::parameter_info(&key)
+                .ok_or_else(|| ConfigError::UnknownKey { key: key.clone() })?;
             let value = ParameterValue::from_json(&key, info.parameter_type, &value)?;
             self.set_unchecked(&key, &value)?;
         }
@@ -708,10 +1018,14 @@ impl Config {
     }
 
     fn set_unchecked(&mut self, key: &str, value: &ParameterValue) -> Result<(), ConfigError> {
-        let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey { key: key.to_string() })?;
+        let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey {
+            key: key.to_string(),
+        })?;
         // An integer where a double is expected is accepted (ROS users write `-p x:=1`).
         let value = match (info.parameter_type, value) {
-            (ParameterType::Double, ParameterValue::Integer(i)) => ParameterValue::Double(*i as f64),
+            (ParameterType::Double, ParameterValue::Integer(i)) => {
+                ParameterValue::Double(*i as f64)
+            }
             _ => value.clone(),
         };
         if value.parameter_type() != info.parameter_type {
@@ -721,8 +1035,10 @@ impl Config {
                 got: format!("{} {}", value.parameter_type().name(), value),
             });
         }
-        if let (Some((min, max)), ParameterValue::Integer(_) | ParameterValue::Double(_) | ParameterValue::DoubleArray(_)) =
-            (info.range, &value)
+        if let (
+            Some((min, max)),
+            ParameterValue::Integer(_) | ParameterValue::Double(_) | ParameterValue::DoubleArray(_),
+        ) = (info.range, &value)
         {
             let numbers = match &value {
                 ParameterValue::Integer(i) => vec![*i as f64],
@@ -750,7 +1066,9 @@ impl Config {
             }
         }
         let mut json = self.to_json();
-        *lookup_mut(&mut json, key).ok_or_else(|| ConfigError::UnknownKey { key: key.to_string() })? = value.to_json();
+        *lookup_mut(&mut json, key).ok_or_else(|| ConfigError::UnknownKey {
+            key: key.to_string(),
+        })? = value.to_json();
         *self = serde_json::from_value(json).map_err(|e| ConfigError::Parse {
             what: key.to_string(),
             message: e.to_string(),
@@ -765,7 +1083,10 @@ impl Config {
     }
 
     /// All or nothing.
-    pub fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> Result<(), ConfigError> {
+    pub fn set_parameters(
+        &mut self,
+        changes: &[(String, ParameterValue)],
+    ) -> Result<(), ConfigError> {
         let mut candidate = self.clone();
         for (key, value) in changes {
             candidate.set_unchecked(key, value)?;
@@ -777,12 +1098,16 @@ impl Config {
 
     /// `--set key=value`.
     pub fn apply_override(&mut self, assignment: &str) -> Result<(), ConfigError> {
-        let (key, text) = assignment.split_once('=').ok_or_else(|| ConfigError::Parse {
-            what: assignment.to_string(),
-            message: "expected key=value".to_string(),
-        })?;
+        let (key, text) = assignment
+            .split_once('=')
+            .ok_or_else(|| ConfigError::Parse {
+                what: assignment.to_string(),
+                message: "expected key=value".to_string(),
+            })?;
         let key = key.trim();
-        let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey { key: key.to_string() })?;
+        let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey {
+            key: key.to_string(),
+        })?;
         let value = ParameterValue::parse_for(key, info.parameter_type, text.trim())?;
         self.set_unchecked(key, &value)
     }
@@ -805,11 +1130,21 @@ impl Config {
 
     /// The largest particle diameter after scaling.
     pub fn max_diameter_m(&self) -> f64 {
-        self.particles.diameters_m.iter().cloned().fold(0.0, f64::max) * self.particles.size_scale
+        self.particles
+            .diameters_m
+            .iter()
+            .cloned()
+            .fold(0.0, f64::max)
+            * self.particles.size_scale
     }
 
     pub fn min_diameter_m(&self) -> f64 {
-        self.particles.diameters_m.iter().cloned().fold(f64::INFINITY, f64::min) * self.particles.size_scale
+        self.particles
+            .diameters_m
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+            * self.particles.size_scale
     }
 
     /// Slab depth used for pressure in the planar silo.
@@ -838,10 +1173,18 @@ mod tests {
     fn every_key_has_a_spec_and_every_spec_a_key() {
         let table = Config::parameter_table();
         for info in &table {
-            assert!(KEY_SPECS.iter().any(|s| s.key == info.key), "no KeySpec for {}", info.key);
+            assert!(
+                KEY_SPECS.iter().any(|s| s.key == info.key),
+                "no KeySpec for {}",
+                info.key
+            );
         }
         for spec in KEY_SPECS {
-            assert!(table.iter().any(|p| p.key == spec.key), "KeySpec {} names no key", spec.key);
+            assert!(
+                table.iter().any(|p| p.key == spec.key),
+                "KeySpec {} names no key",
+                spec.key
+            );
         }
     }
 

@@ -8,9 +8,17 @@ pub enum ConfigError {
     #[error("unknown configuration key '{key}'")]
     UnknownKey { key: String },
     #[error("'{key}' must be a {expected}, got {got}")]
-    WrongType { key: String, expected: &'static str, got: String },
+    WrongType {
+        key: String,
+        expected: &'static str,
+        got: String,
+    },
     #[error("'{key}' = {value} is out of range: allowed {range}")]
-    OutOfRange { key: String, value: String, range: String },
+    OutOfRange {
+        key: String,
+        value: String,
+        range: String,
+    },
     #[error("'{key}' is infeasible: {reason}")]
     Infeasible { key: String, reason: String },
     #[error("'{key}' is read-only: {reason}")]
@@ -25,18 +33,38 @@ pub enum ConfigError {
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum StepError {
     #[error("step {step}: particle {particle} has a non-finite {quantity}; likely cause: {cause}")]
-    NonFinite { step: u64, particle: usize, quantity: &'static str, cause: String },
+    NonFinite {
+        step: u64,
+        particle: usize,
+        quantity: &'static str,
+        cause: String,
+    },
     #[error("step {step}: overlap of {overlap_fraction:.3} of the smaller radius between {between} exceeds the limit {limit}; likely cause: {cause}")]
-    ExcessiveOverlap { step: u64, between: String, overlap_fraction: f64, limit: f64, cause: String },
-    #[error("step {step}: particle {particle} is in contact with more than {capacity} walls at once")]
-    TooManyWallContacts { step: u64, particle: usize, capacity: usize },
+    ExcessiveOverlap {
+        step: u64,
+        between: String,
+        overlap_fraction: f64,
+        limit: f64,
+        cause: String,
+    },
+    #[error(
+        "step {step}: particle {particle} is in contact with more than {capacity} walls at once"
+    )]
+    TooManyWallContacts {
+        step: u64,
+        particle: usize,
+        capacity: usize,
+    },
 }
 
 /// Saving or loading a checkpoint.
 #[derive(Debug, Error)]
 pub enum CheckpointError {
     #[error("checkpoint {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("checkpoint {path} is not a silo-dem checkpoint of this version: {message}")]
     Format { path: String, message: String },
 }

@@ -89,13 +89,18 @@ pub fn enforce_planar(particles: &mut ParticleSet) {
 }
 
 /// Shortest collision time of the world's material pairs, and which pair it is.
-pub fn shortest_collision_time(particles: &ParticleSet, materials: &MaterialTable, impact_speed: Real) -> Option<(Real, String)> {
+pub fn shortest_collision_time(
+    particles: &ParticleSet,
+    materials: &MaterialTable,
+    impact_speed: Real,
+) -> Option<(Real, String)> {
     if particles.is_empty() {
         return None;
     }
-    let (lightest, smallest) = (0..particles.len()).fold((Real::INFINITY, Real::INFINITY), |(m, r), i| {
-        (m.min(particles.mass[i]), r.min(particles.radius[i]))
-    });
+    let (lightest, smallest) = (0..particles.len())
+        .fold((Real::INFINITY, Real::INFINITY), |(m, r), i| {
+            (m.min(particles.mass[i]), r.min(particles.radius[i]))
+        });
     let mut best: Option<(Real, String)> = None;
     let mut consider = |tc: Option<Real>, label: String| {
         if let Some(tc) = tc {
@@ -107,20 +112,33 @@ pub fn shortest_collision_time(particles: &ParticleSet, materials: &MaterialTabl
     for (k, law) in materials.particle_particle.iter().enumerate() {
         consider(
             law.collision_time(lightest / 2.0, smallest / 2.0, impact_speed),
-            format!("particle-particle (materials {}/{})", k / materials.particle_materials.max(1), k % materials.particle_materials.max(1)),
+            format!(
+                "particle-particle (materials {}/{})",
+                k / materials.particle_materials.max(1),
+                k % materials.particle_materials.max(1)
+            ),
         );
     }
     for (k, law) in materials.particle_wall.iter().enumerate() {
         consider(
             law.collision_time(lightest, smallest, impact_speed),
-            format!("particle-wall (particle material {}, wall material {})", k / materials.wall_materials.max(1), k % materials.wall_materials.max(1)),
+            format!(
+                "particle-wall (particle material {}, wall material {})",
+                k / materials.wall_materials.max(1),
+                k % materials.wall_materials.max(1)
+            ),
         );
     }
     best
 }
 
 /// Refuses Δt > t_c/10 (and warns above t_c/20).
-pub fn check_time_step(dt: Real, particles: &ParticleSet, materials: &MaterialTable, impact_speed: Real) -> Result<(), ConfigError> {
+pub fn check_time_step(
+    dt: Real,
+    particles: &ParticleSet,
+    materials: &MaterialTable,
+    impact_speed: Real,
+) -> Result<(), ConfigError> {
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(ConfigError::OutOfRange {
             key: "time_step_s".into(),
@@ -135,7 +153,10 @@ pub fn check_time_step(dt: Real, particles: &ParticleSet, materials: &MaterialTa
         return Err(ConfigError::OutOfRange {
             key: "time_step_s".into(),
             value: format!("{dt:e}"),
-            range: format!("(0, {:e}] = t_c/10, with collision time t_c = {tc:e} s of the {pair} contact", MAX_STEP_FRACTION * tc),
+            range: format!(
+                "(0, {:e}] = t_c/10, with collision time t_c = {tc:e} s of the {pair} contact",
+                MAX_STEP_FRACTION * tc
+            ),
         });
     }
     if dt > WARN_STEP_FRACTION * tc {

@@ -5,16 +5,26 @@
 //! `world`) knows nothing of ROS 2, shared memory or MCAP; `scenario` and `measure` build the
 //! paper's silo on it, and the edges (`ros`, `shm`, `record`, `report`) consume snapshots.
 
+pub mod bench;
 pub mod config;
 pub mod contact;
 pub mod error;
 pub mod integrator;
 pub mod materials;
 pub mod math;
+pub mod measure;
+#[cfg(any(feature = "ros", feature = "record"))]
+pub mod msg;
 pub mod neighbors;
 mod parallel;
 pub mod particles;
+#[cfg(feature = "record")]
+pub mod record;
+pub mod report;
 pub mod scenario;
+#[cfg(feature = "shm")]
+pub mod shm;
+pub mod simulate;
 pub mod snapshot;
 pub mod walls;
 pub mod world;

@@ -31,9 +31,15 @@ pub fn damping_ratio_from_restitution(restitution: Real) -> Real {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum ElasticLaw {
     /// F_n = k_n δ, F_t = −k_t ξ.
-    Linear { normal_stiffness: Real, tangential_stiffness: Real },
+    Linear {
+        normal_stiffness: Real,
+        tangential_stiffness: Real,
+    },
     /// F_n = 4/3 E* √(R* δ) δ, tangential stiffness 8 G* √(R* δ) (Mindlin no-slip).
-    Hertz { effective_youngs_modulus: Real, effective_shear_modulus: Real },
+    Hertz {
+        effective_youngs_modulus: Real,
+        effective_shear_modulus: Real,
+    },
 }
 
 /// Everything the contact law needs for one material pair.
@@ -49,7 +55,11 @@ pub struct PairLaw {
 
 impl PairLaw {
     /// Builds a pair law from configuration, checking every value against its range.
-    pub fn from_config(model: ContactModelKind, pair: &ContactPairConfig, key_prefix: &str) -> Result<Self, ConfigError> {
+    pub fn from_config(
+        model: ContactModelKind,
+        pair: &ContactPairConfig,
+        key_prefix: &str,
+    ) -> Result<Self, ConfigError> {
         let positive = |name: &str, value: Real, allow_zero: bool| -> Result<Real, ConfigError> {
             if value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0)) {
                 Ok(value)
@@ -57,18 +67,34 @@ impl PairLaw {
                 Err(ConfigError::OutOfRange {
                     key: format!("{key_prefix}.{name}"),
                     value: value.to_string(),
-                    range: if allow_zero { "[0, ∞)".into() } else { "(0, ∞)".into() },
+                    range: if allow_zero {
+                        "[0, ∞)".into()
+                    } else {
+                        "(0, ∞)".into()
+                    },
                 })
             }
         };
         let friction = positive("friction", pair.friction, true)?;
         let rolling_friction = positive("rolling_friction", pair.rolling_friction, true)?;
-        let tangential_damping_ratio = positive("tangential_damping_ratio", pair.tangential_damping_ratio, true)?;
+        let tangential_damping_ratio = positive(
+            "tangential_damping_ratio",
+            pair.tangential_damping_ratio,
+            true,
+        )?;
         let (elastic, normal_damping) = match model {
             ContactModelKind::Linear => {
                 let elastic = ElasticLaw::Linear {
-                    normal_stiffness: positive("normal_stiffness_n_per_m", pair.normal_stiffness_n_per_m, false)?,
-                    tangential_stiffness: positive("tangential_stiffness_n_per_m", pair.tangential_stiffness_n_per_m, true)?,
+                    normal_stiffness: positive(
+                        "normal_stiffness_n_per_m",
+                        pair.normal_stiffness_n_per_m,
+                        false,
+                    )?,
+                    tangential_stiffness: positive(
+                        "tangential_stiffness_n_per_m",
+                        pair.tangential_stiffness_n_per_m,
+                        true,
+                    )?,
                 };
                 let damping = positive("normal_damping", pair.normal_damping, true)?;
                 let damping = match pair.normal_damping_unit {
@@ -124,7 +150,12 @@ impl PairLaw {
     }
 
     /// A frictionless, undamped linear law (tests and analytic checks).
-    pub fn linear(normal_stiffness: Real, tangential_stiffness: Real, normal_damping: NormalDamping, friction: Real) -> Self {
+    pub fn linear(
+        normal_stiffness: Real,
+        tangential_stiffness: Real,
+        normal_damping: NormalDamping,
+        friction: Real,
+    ) -> Self {
         Self {
             elastic: ElasticLaw::Linear {
                 normal_stiffness,
@@ -140,22 +171,37 @@ impl PairLaw {
     /// Duration of a binary collision for effective mass `effective_mass` and radius
     /// `effective_radius`: analytic for the linear law, Hertz's at `impact_speed` otherwise.
     /// `None` when the contact is overdamped (it never rebounds).
-    pub fn collision_time(&self, effective_mass: Real, effective_radius: Real, impact_speed: Real) -> Option<Real> {
+    pub fn collision_time(
+        &self,
+        effective_mass: Real,
+        effective_radius: Real,
+        impact_speed: Real,
+    ) -> Option<Real> {
         match self.elastic {
-            ElasticLaw::Linear { normal_stiffness, .. } => {
+            ElasticLaw::Linear {
+                normal_stiffness, ..
+            } => {
                 let omega0_sq = normal_stiffness / effective_mass;
                 let eta = match self.normal_damping {
                     NormalDamping::Absolute(c) => c / (2.0 * effective_mass),
                     NormalDamping::MassSpecific(gamma) => gamma / 2.0,
-                    NormalDamping::Restitution(e) => damping_ratio_from_restitution(e) * omega0_sq.sqrt(),
+                    NormalDamping::Restitution(e) => {
+                        damping_ratio_from_restitution(e) * omega0_sq.sqrt()
+                    }
                 };
                 let omega_sq = omega0_sq - eta * eta;
                 (omega_sq > 0.0).then(|| std::f64::consts::PI / omega_sq.sqrt())
             }
-            ElasticLaw::Hertz { effective_youngs_modulus, .. } => {
+            ElasticLaw::Hertz {
+                effective_youngs_modulus,
+                ..
+            } => {
                 // Elastic Hertz collision time, 2.87 (m*² / (R* E*² v))^(1/5).
                 let base = effective_mass * effective_mass
-                    / (effective_radius * effective_youngs_modulus * effective_youngs_modulus * impact_speed);
+                    / (effective_radius
+                        * effective_youngs_modulus
+                        * effective_youngs_modulus
+                        * impact_speed);
                 Some(2.868 * base.powf(0.2))
             }
         }
@@ -211,7 +257,12 @@ mod tests {
     #[test]
     fn paper_time_step_is_a_small_fraction_of_the_collision_time() {
         let config = crate::config::Config::paper();
-        let law = PairLaw::from_config(config.contact.model, &config.contact.particle_particle, "contact.particle_particle").unwrap();
+        let law = PairLaw::from_config(
+            config.contact.model,
+            &config.contact.particle_particle,
+            "contact.particle_particle",
+        )
+        .unwrap();
         let radius = 0.003;
         let mass = 1033.0 * 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
         let tc = law.collision_time(mass / 2.0, radius / 2.0, 1.0).unwrap();

@@ -88,12 +88,22 @@ impl ContactSet {
             return true;
         }
         let limit_sq = budget * budget;
-        let moved = |i: usize| (particles.position[i] - self.reference_position[i]).norm_squared() > limit_sq;
-        (0..particles.len()).any(|i| particles.flags[i] & crate::particles::flags::ACTIVE != 0 && moved(i))
+        let moved = |i: usize| {
+            (particles.position[i] - self.reference_position[i]).norm_squared() > limit_sq
+        };
+        (0..particles.len())
+            .any(|i| particles.flags[i] & crate::particles::flags::ACTIVE != 0 && moved(i))
     }
 
     /// Rebuilds the pair and wall lists, carrying tangential history over.
-    pub fn rebuild(&mut self, particles: &ParticleSet, walls: &WallSet, planar: bool, scratch: &mut NeighborScratch, step: u64) -> Result<(), StepError> {
+    pub fn rebuild(
+        &mut self,
+        particles: &ParticleSet,
+        walls: &WallSet,
+        planar: bool,
+        scratch: &mut NeighborScratch,
+        step: u64,
+    ) -> Result<(), StepError> {
         let n = particles.len();
         std::mem::swap(&mut self.first, &mut scratch.old_first);
         std::mem::swap(&mut self.second, &mut scratch.old_second);
@@ -119,11 +129,19 @@ impl ContactSet {
             }
         }
         let mut cell = 2.0 * max_radius + self.skin;
-        let extent = if lo.x.is_finite() { hi - lo } else { Vector3::zeros() };
+        let extent = if lo.x.is_finite() {
+            hi - lo
+        } else {
+            Vector3::zeros()
+        };
         let dims = |cell: Real| -> [usize; 3] {
             [
                 (extent.x / cell) as usize + 1,
-                if planar { 1 } else { (extent.y / cell) as usize + 1 },
+                if planar {
+                    1
+                } else {
+                    (extent.y / cell) as usize + 1
+                },
                 (extent.z / cell) as usize + 1,
             ]
         };
@@ -138,7 +156,11 @@ impl ContactSet {
         let cells = nx * ny * nz;
         let cell_of = |p: &Vector3| -> usize {
             let cx = (((p.x - lo.x) / cell) as usize).min(nx - 1);
-            let cy = if planar { 0 } else { (((p.y - lo.y) / cell) as usize).min(ny - 1) };
+            let cy = if planar {
+                0
+            } else {
+                (((p.y - lo.y) / cell) as usize).min(ny - 1)
+            };
             let cz = (((p.z - lo.z) / cell) as usize).min(nz - 1);
             (cz * ny + cy) * nx + cx
         };
@@ -191,13 +213,15 @@ impl ContactSet {
                 for y in cy.saturating_sub(ky)..=(cy + ky_span).min(ny - 1) {
                     for x in cx.saturating_sub(1)..=(cx + 1).min(nx - 1) {
                         let other = (z * ny + y) * nx + x;
-                        let range = scratch.cell_start[other] as usize..scratch.cell_start[other + 1] as usize;
+                        let range = scratch.cell_start[other] as usize
+                            ..scratch.cell_start[other + 1] as usize;
                         for &j in &scratch.cell_particles[range] {
                             if j as usize <= i {
                                 continue;
                             }
                             let reach = ri + particles.radius[j as usize] + self.skin;
-                            if (pi - particles.position[j as usize]).norm_squared() < reach * reach {
+                            if (pi - particles.position[j as usize]).norm_squared() < reach * reach
+                            {
                                 self.first.push(i as u32);
                                 self.second.push(j);
                             }
@@ -253,7 +277,8 @@ impl ContactSet {
         self.wall_count.clear();
         self.wall_count.resize(n, 0);
         self.wall_contacts.clear();
-        self.wall_contacts.resize(n * MAX_WALL_CONTACTS, WallContact::default());
+        self.wall_contacts
+            .resize(n * MAX_WALL_CONTACTS, WallContact::default());
         let old_walls = had_history && scratch.old_wall_count.len() == n;
         for i in 0..n {
             if !particles.is_active(i) {
@@ -265,7 +290,11 @@ impl ContactSet {
                 if !wall.enabled {
                     continue;
                 }
-                if wall.geometry.closest_point(&particles.position[i], range).is_none() {
+                if wall
+                    .geometry
+                    .closest_point(&particles.position[i], range)
+                    .is_none()
+                {
                     continue;
                 }
                 if count == MAX_WALL_CONTACTS {
@@ -281,7 +310,8 @@ impl ContactSet {
                 };
                 if old_walls {
                     let base = i * MAX_WALL_CONTACTS;
-                    let old = &scratch.old_wall_contacts[base..base + scratch.old_wall_count[i] as usize];
+                    let old =
+                        &scratch.old_wall_contacts[base..base + scratch.old_wall_count[i] as usize];
                     if let Some(previous) = old.iter().find(|c| c.wall == w as u16) {
                         entry.spring = previous.spring;
                     }
@@ -293,7 +323,8 @@ impl ContactSet {
         }
 
         self.reference_position.clear();
-        self.reference_position.extend_from_slice(&particles.position);
+        self.reference_position
+            .extend_from_slice(&particles.position);
         self.wall_motion = 0.0;
         self.valid = true;
         self.rebuilds += 1;

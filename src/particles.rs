@@ -92,7 +92,10 @@ impl ParticleSet {
 
     /// Number of particles that take part in the simulation.
     pub fn active_count(&self) -> usize {
-        self.flags.iter().filter(|f| **f & flags::ACTIVE != 0).count()
+        self.flags
+            .iter()
+            .filter(|f| **f & flags::ACTIVE != 0)
+            .count()
     }
 
     /// Takes a particle out of the simulation (it keeps its index).

@@ -60,7 +60,9 @@ pub enum Command {
     SetParameters(Vec<(String, crate::config::ParameterValue)>),
     Pause(bool),
     /// Advance by this much simulated time, then pause.
-    Step { duration_s: Real },
+    Step {
+        duration_s: Real,
+    },
     /// Back to the filled state at t = 0.
     Reset,
     Stop,

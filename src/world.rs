@@ -98,7 +98,10 @@ impl StageTimings {
     }
 
     pub fn report(&self) -> Vec<(&'static str, f64)> {
-        Stage::ALL.iter().map(|s| (s.name(), self.seconds[*s as usize])).collect()
+        Stage::ALL
+            .iter()
+            .map(|s| (s.name(), self.seconds[*s as usize]))
+            .collect()
     }
 }
 
@@ -177,7 +180,12 @@ impl WorldBuilder {
 
     /// Checks the time step against the collision time and refuses overlapping particles.
     pub fn build(self) -> Result<World, ConfigError> {
-        integrator::check_time_step(self.settings.time_step, &self.particles, &self.materials, self.settings.impact_speed)?;
+        integrator::check_time_step(
+            self.settings.time_step,
+            &self.particles,
+            &self.materials,
+            self.settings.impact_speed,
+        )?;
         for (i, &m) in self.particles.material.iter().enumerate() {
             if m as usize >= self.materials.particle_materials {
                 return Err(ConfigError::OutOfRange {
@@ -200,10 +208,12 @@ impl WorldBuilder {
         if world.settings.planar {
             integrator::enforce_planar(&mut world.particles);
         }
-        world.refresh_contacts().map_err(|e| ConfigError::Infeasible {
-            key: "particles".into(),
-            reason: e.to_string(),
-        })?;
+        world
+            .refresh_contacts()
+            .map_err(|e| ConfigError::Infeasible {
+                key: "particles".into(),
+                reason: e.to_string(),
+            })?;
         if let Some((i, j, overlap)) = world.worst_pair_overlap() {
             return Err(ConfigError::Infeasible {
                 key: "particles".into(),
@@ -258,8 +268,13 @@ impl World {
 
         let rebuild = self.contacts.needs_rebuild(&self.particles);
         if rebuild {
-            self.contacts
-                .rebuild(&self.particles, &self.walls, planar, &mut self.pipeline.neighbor_scratch, self.step_count)?;
+            self.contacts.rebuild(
+                &self.particles,
+                &self.walls,
+                planar,
+                &mut self.pipeline.neighbor_scratch,
+                self.step_count,
+            )?;
         }
         lap(&mut timings, Stage::Neighbors);
 
@@ -313,7 +328,9 @@ impl World {
     fn pair_forces(&mut self) {
         let dt = self.settings.time_step;
         let pairs = self.contacts.pair_count();
-        self.pipeline.pair_output.resize(pairs, PairOutput::default());
+        self.pipeline
+            .pair_output
+            .resize(pairs, PairOutput::default());
         let ParticleSet {
             position,
             velocity,
@@ -323,7 +340,12 @@ impl World {
             material,
             ..
         } = &self.particles;
-        let ContactSet { first, second, spring, .. } = &mut self.contacts;
+        let ContactSet {
+            first,
+            second,
+            spring,
+            ..
+        } = &mut self.contacts;
         let materials = &self.materials;
         par_iter_mut!(spring)
             .zip(par_iter_mut!(self.pipeline.pair_output))
@@ -340,13 +362,19 @@ impl World {
                     return;
                 }
                 let distance = distance_sq.sqrt();
-                let normal = if distance > 0.0 { offset / distance } else { Vector3::z() };
+                let normal = if distance > 0.0 {
+                    offset / distance
+                } else {
+                    Vector3::z()
+                };
                 let overlap = reach - distance;
                 // Lever arms to the contact point, which sits in the middle of the overlap.
                 let lever_i = radius[i] - 0.5 * overlap;
                 let lever_j = radius[j] - 0.5 * overlap;
-                let relative_velocity =
-                    velocity[i] - velocity[j] - (angular_velocity[i] * lever_i + angular_velocity[j] * lever_j).cross(&normal);
+                let relative_velocity = velocity[i]
+                    - velocity[j]
+                    - (angular_velocity[i] * lever_i + angular_velocity[j] * lever_j)
+                        .cross(&normal);
                 let kinematics = ContactKinematics {
                     normal,
                     overlap,
@@ -387,8 +415,15 @@ impl World {
             flags: state,
             ..
         } = &mut self.particles;
-        let (position, velocity, angular_velocity, radius, mass, material, state) =
-            (&*position, &*velocity, &*angular_velocity, &*radius, &*mass, &*material, &*state);
+        let (position, velocity, angular_velocity, radius, mass, material, state) = (
+            &*position,
+            &*velocity,
+            &*angular_velocity,
+            &*radius,
+            &*mass,
+            &*material,
+            &*state,
+        );
         let ContactSet {
             first_offsets,
             second_offsets,
@@ -397,7 +432,12 @@ impl World {
             wall_contacts,
             ..
         } = &mut self.contacts;
-        let (first_offsets, second_offsets, second_pairs, wall_count) = (&*first_offsets, &*second_offsets, &*second_pairs, &*wall_count);
+        let (first_offsets, second_offsets, second_pairs, wall_count) = (
+            &*first_offsets,
+            &*second_offsets,
+            &*second_pairs,
+            &*wall_count,
+        );
         let pair_output = &self.pipeline.pair_output;
         let walls = &self.walls;
         let materials = &self.materials;
@@ -421,7 +461,8 @@ impl World {
                     total_torque += out.torque_first;
                     worst = worst.max(out.overlap_fraction);
                 }
-                for &k in &second_pairs[second_offsets[i] as usize..second_offsets[i + 1] as usize] {
+                for &k in &second_pairs[second_offsets[i] as usize..second_offsets[i + 1] as usize]
+                {
                     let out = &pair_output[k as usize];
                     total_force -= out.force;
                     total_torque += out.torque_second;
@@ -443,8 +484,11 @@ impl World {
                     };
                     let overlap = radius[i] - hit.distance;
                     let lever = hit.distance.max(0.0);
-                    let wall_velocity = wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
-                    let relative_velocity = velocity[i] - wall_velocity - (angular_velocity[i] * lever).cross(&hit.normal);
+                    let wall_velocity =
+                        wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
+                    let relative_velocity = velocity[i]
+                        - wall_velocity
+                        - (angular_velocity[i] * lever).cross(&hit.normal);
                     let kinematics = ContactKinematics {
                         normal: hit.normal,
                         overlap,
@@ -456,14 +500,17 @@ impl World {
                     let law = materials.wall_pair(material[i], wall.material);
                     let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
                     total_force += result.force;
-                    total_torque += -hit.normal.cross(&result.tangential_force) * lever + result.rolling_torque;
+                    total_torque +=
+                        -hit.normal.cross(&result.tangential_force) * lever + result.rolling_torque;
                     worst = worst.max(overlap / radius[i]);
                     slot.in_contact = true;
                     slot.segment = hit.segment;
                     slot.force = result.force;
                     slot.normal_force = result.normal_force;
                 }
-                *health = if total_force.iter().all(|x| x.is_finite()) && position[i].iter().all(|x| x.is_finite()) {
+                *health = if total_force.iter().all(|x| x.is_finite())
+                    && position[i].iter().all(|x| x.is_finite())
+                {
                     worst
                 } else {
                     Real::NAN
@@ -477,7 +524,9 @@ impl World {
     fn tally_walls(&mut self) {
         for wall in &mut self.walls.walls {
             wall.segment_normal_force.iter_mut().for_each(|f| *f = 0.0);
-            wall.segment_force.iter_mut().for_each(|f| *f = Vector3::zeros());
+            wall.segment_force
+                .iter_mut()
+                .for_each(|f| *f = Vector3::zeros());
         }
         let contacts = &self.contacts;
         for i in 0..self.particles.len() {
@@ -493,7 +542,11 @@ impl World {
             }
         }
         for wall in &mut self.walls.walls {
-            for (acc, f) in wall.accumulated_normal_force.iter_mut().zip(&wall.segment_normal_force) {
+            for (acc, f) in wall
+                .accumulated_normal_force
+                .iter_mut()
+                .zip(&wall.segment_normal_force)
+            {
                 *acc += f;
             }
             for (acc, f) in wall.accumulated_force.iter_mut().zip(&wall.segment_force) {
@@ -520,7 +573,10 @@ impl World {
         }
         Err(StepError::ExcessiveOverlap {
             step: self.step_count,
-            between: format!("particle {i} and a neighbour or wall (position {:?})", self.particles.position[i].as_slice()),
+            between: format!(
+                "particle {i} and a neighbour or wall (position {:?})",
+                self.particles.position[i].as_slice()
+            ),
             overlap_fraction: health,
             limit,
             cause,
@@ -540,16 +596,25 @@ impl World {
 
     /// Rebuilds the neighbour lists now (after particles were added, moved or removed).
     pub fn refresh_contacts(&mut self) -> Result<(), StepError> {
-        self.contacts
-            .rebuild(&self.particles, &self.walls, self.settings.planar, &mut self.pipeline.neighbor_scratch, self.step_count)
+        self.contacts.rebuild(
+            &self.particles,
+            &self.walls,
+            self.settings.planar,
+            &mut self.pipeline.neighbor_scratch,
+            self.step_count,
+        )
     }
 
     /// The most overlapping pair, if any pair overlaps.
     pub fn worst_pair_overlap(&self) -> Option<(usize, usize, Real)> {
         let mut worst: Option<(usize, usize, Real)> = None;
         for k in 0..self.contacts.pair_count() {
-            let (i, j) = (self.contacts.first[k] as usize, self.contacts.second[k] as usize);
-            let overlap = self.particles.radius[i] + self.particles.radius[j] - (self.particles.position[i] - self.particles.position[j]).norm();
+            let (i, j) = (
+                self.contacts.first[k] as usize,
+                self.contacts.second[k] as usize,
+            );
+            let overlap = self.particles.radius[i] + self.particles.radius[j]
+                - (self.particles.position[i] - self.particles.position[j]).norm();
             if overlap > 0.0 && worst.is_none_or(|(_, _, w)| overlap > w) {
                 worst = Some((i, j, overlap));
             }
@@ -568,7 +633,8 @@ impl World {
         self.particles.position[i] = position;
         self.particles.velocity[i] = velocity;
         self.particles.angular_velocity[i] = Vector3::zeros();
-        self.particles.flags[i] = (self.particles.flags[i] | flags::ACTIVE | flags::RECIRCULATED) & !flags::DISCHARGED;
+        self.particles.flags[i] =
+            (self.particles.flags[i] | flags::ACTIVE | flags::RECIRCULATED) & !flags::DISCHARGED;
         self.contacts.valid = false;
     }
 
@@ -582,10 +648,20 @@ impl World {
     pub fn normal_spring_energy(&self) -> Real {
         let mut energy = 0.0;
         for k in 0..self.contacts.pair_count() {
-            let (i, j) = (self.contacts.first[k] as usize, self.contacts.second[k] as usize);
-            let overlap = self.particles.radius[i] + self.particles.radius[j] - (self.particles.position[i] - self.particles.position[j]).norm();
+            let (i, j) = (
+                self.contacts.first[k] as usize,
+                self.contacts.second[k] as usize,
+            );
+            let overlap = self.particles.radius[i] + self.particles.radius[j]
+                - (self.particles.position[i] - self.particles.position[j]).norm();
             if overlap > 0.0 {
-                if let ElasticLaw::Linear { normal_stiffness, .. } = self.materials.particle_pair(self.particles.material[i], self.particles.material[j]).elastic {
+                if let ElasticLaw::Linear {
+                    normal_stiffness, ..
+                } = self
+                    .materials
+                    .particle_pair(self.particles.material[i], self.particles.material[j])
+                    .elastic
+                {
                     energy += 0.5 * normal_stiffness * overlap * overlap;
                 }
             }
@@ -598,10 +674,19 @@ impl World {
                 if !wall.enabled {
                     continue;
                 }
-                if let Some(hit) = wall.geometry.closest_point(&self.particles.position[i], self.particles.radius[i]) {
+                if let Some(hit) = wall
+                    .geometry
+                    .closest_point(&self.particles.position[i], self.particles.radius[i])
+                {
                     let overlap = self.particles.radius[i] - hit.distance;
                     if overlap > 0.0 {
-                        if let ElasticLaw::Linear { normal_stiffness, .. } = self.materials.wall_pair(self.particles.material[i], wall.material).elastic {
+                        if let ElasticLaw::Linear {
+                            normal_stiffness, ..
+                        } = self
+                            .materials
+                            .wall_pair(self.particles.material[i], wall.material)
+                            .elastic
+                        {
                             energy += 0.5 * normal_stiffness * overlap * overlap;
                         }
                     }
@@ -615,7 +700,9 @@ impl World {
     pub fn gravitational_energy(&self) -> Real {
         (0..self.particles.len())
             .filter(|&i| self.particles.is_active(i))
-            .map(|i| -self.particles.mass[i] * self.settings.gravity.dot(&self.particles.position[i]))
+            .map(|i| {
+                -self.particles.mass[i] * self.settings.gravity.dot(&self.particles.position[i])
+            })
             .sum()
     }
 
@@ -657,7 +744,10 @@ impl World {
     }
 
     /// Restores a world saved by [`World::save_checkpoint`].
-    pub fn load_checkpoint(path: &std::path::Path, threads: usize) -> Result<World, CheckpointError> {
+    pub fn load_checkpoint(
+        path: &std::path::Path,
+        threads: usize,
+    ) -> Result<World, CheckpointError> {
         let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
             path: path.display().to_string(),
             source,
@@ -669,7 +759,8 @@ impl World {
         if !bytes.starts_with(CHECKPOINT_MAGIC) {
             return Err(format("missing SILODEM1 header".into()));
         }
-        let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..]).map_err(|e| format(e.to_string()))?;
+        let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..])
+            .map_err(|e| format(e.to_string()))?;
         world.pipeline = Pipeline::new(threads);
         Ok(world)
     }

@@ -12,23 +12,41 @@ use silo_dem::{vec3, Real, Vector3, WorldBuilder};
 fn head_on(dt_fraction: Real, wall: bool) -> (Real, Real, Real, Real) {
     let materials = paper_materials();
     let m = mass(RADIUS);
-    let (kn, effective_mass, gamma) = if wall { (5.6645e4, m, 139.62) } else { (2.8322e4, m / 2.0, 130.48) };
+    let (kn, effective_mass, gamma) = if wall {
+        (5.6645e4, m, 139.62)
+    } else {
+        (2.8322e4, m / 2.0, 130.48)
+    };
     let (tc, e) = analytic_collision(kn, effective_mass, gamma);
     let dt = tc / dt_fraction;
     let speed = 0.5;
     let gap = 0.2 * RADIUS;
     let (specs, walls) = if wall {
-        (vec![sphere(vec3(0.0, 0.0, RADIUS + gap), vec3(0.0, 0.0, -speed))], one_wall(floor(0.1)))
+        (
+            vec![sphere(vec3(0.0, 0.0, RADIUS + gap), vec3(0.0, 0.0, -speed))],
+            one_wall(floor(0.1)),
+        )
     } else {
         (
             vec![
-                sphere(vec3(-RADIUS - gap / 2.0, 0.0, 0.0), vec3(speed / 2.0, 0.0, 0.0)),
-                sphere(vec3(RADIUS + gap / 2.0, 0.0, 0.0), vec3(-speed / 2.0, 0.0, 0.0)),
+                sphere(
+                    vec3(-RADIUS - gap / 2.0, 0.0, 0.0),
+                    vec3(speed / 2.0, 0.0, 0.0),
+                ),
+                sphere(
+                    vec3(RADIUS + gap / 2.0, 0.0, 0.0),
+                    vec3(-speed / 2.0, 0.0, 0.0),
+                ),
             ],
             silo_dem::walls::WallSet::new(),
         )
     };
-    let mut world = WorldBuilder::new(settings(dt, 0.0)).particles(particles(&specs)).walls(walls).materials(materials).build().unwrap();
+    let mut world = WorldBuilder::new(settings(dt, 0.0))
+        .particles(particles(&specs))
+        .walls(walls)
+        .materials(materials)
+        .build()
+        .unwrap();
     // overlap(t) and its rate, from the state
     let overlap = |w: &silo_dem::World| -> Real {
         if wall {
@@ -43,7 +61,8 @@ fn head_on(dt_fraction: Real, wall: bool) -> (Real, Real, Real, Real) {
         world.step().unwrap();
         let now = (world.time, overlap(&world));
         // Linear interpolation of the zero crossings of the overlap.
-        let crossing = previous.0 + (now.0 - previous.0) * (0.0 - previous.1) / (now.1 - previous.1);
+        let crossing =
+            previous.0 + (now.0 - previous.0) * (0.0 - previous.1) / (now.1 - previous.1);
         if start.is_none() && previous.1 <= 0.0 && now.1 > 0.0 {
             start = Some(crossing);
         } else if start.is_some() && previous.1 > 0.0 && now.1 <= 0.0 {
@@ -62,7 +81,11 @@ fn head_on(dt_fraction: Real, wall: bool) -> (Real, Real, Real, Real) {
 #[test]
 fn head_on_collisions_match_the_analytic_spring_dashpot() {
     for wall in [false, true] {
-        let label = if wall { "particle-wall" } else { "particle-particle" };
+        let label = if wall {
+            "particle-wall"
+        } else {
+            "particle-particle"
+        };
         let mut errors = Vec::new();
         for fraction in [25.0, 50.0, 100.0, 200.0] {
             let (e_measured, duration, e, tc) = head_on(fraction, wall);
@@ -72,11 +95,17 @@ fn head_on_collisions_match_the_analytic_spring_dashpot() {
             errors.push((fraction, e_error, t_error));
         }
         let at_100 = errors.iter().find(|e| e.0 == 100.0).unwrap();
-        assert!(at_100.1 < 0.005 && at_100.2 < 0.005, "{label}: error at t_c/100 {at_100:?}");
+        assert!(
+            at_100.1 < 0.005 && at_100.2 < 0.005,
+            "{label}: error at t_c/100 {at_100:?}"
+        );
         // Converging: the errors shrink as the step shrinks.
         let at_25 = errors[0];
         let at_200 = errors[3];
-        assert!(at_200.1 + at_200.2 < at_25.1 + at_25.2, "{label} not converging: {errors:?}");
+        assert!(
+            at_200.1 + at_200.2 < at_25.1 + at_25.2,
+            "{label} not converging: {errors:?}"
+        );
     }
     // The paper's own time step, for the record.
     let config = silo_dem::config::Config::paper();
@@ -101,7 +130,10 @@ fn strong_damping_from_restitution_gives_that_restitution() {
     let omega = (2.8322e4 / m).sqrt();
     let dt = std::f64::consts::PI / omega / 200.0;
     let world = WorldBuilder::new(settings(dt, 0.0))
-        .particles(particles(&[sphere(vec3(0.0, 0.0, RADIUS * 1.1), vec3(0.0, 0.0, -0.3))]))
+        .particles(particles(&[sphere(
+            vec3(0.0, 0.0, RADIUS * 1.1),
+            vec3(0.0, 0.0, -0.3),
+        )]))
         .walls(one_wall(floor(0.1)))
         .materials(materials)
         .build();
@@ -112,7 +144,10 @@ fn strong_damping_from_restitution_gives_that_restitution() {
     let e = world.particles.velocity[0].z / 0.3;
     let expected = clamped_restitution(silo_dem::materials::damping_ratio_from_restitution(0.5));
     println!("restitution input 0.5 -> measured {e:.4}, exact clamped solution {expected:.4}");
-    assert!((e - expected).abs() / expected < 0.005, "measured restitution {e} vs {expected}");
+    assert!(
+        (e - expected).abs() / expected < 0.005,
+        "measured restitution {e} vs {expected}"
+    );
     assert!(e > 0.5);
 }
 
@@ -122,7 +157,10 @@ fn a_sphere_resting_on_a_plane_pushes_with_its_weight() {
     let materials = paper_materials();
     let dt = 5.2711e-6;
     let mut world = WorldBuilder::new(settings(dt, g))
-        .particles(particles(&[sphere(vec3(0.0, 0.0, RADIUS), Vector3::zeros())]))
+        .particles(particles(&[sphere(
+            vec3(0.0, 0.0, RADIUS),
+            Vector3::zeros(),
+        )]))
         .walls(one_wall(floor(0.1)))
         .materials(materials)
         .build()
@@ -140,22 +178,36 @@ fn a_sphere_resting_on_a_plane_pushes_with_its_weight() {
     let weight = mass(RADIUS) * g;
     let measured = sum / steps as f64;
     println!("normal force {measured:.6e} N, weight {weight:.6e} N");
-    assert!((measured - weight).abs() / weight < 1e-3, "{measured} vs {weight}");
+    assert!(
+        (measured - weight).abs() / weight < 1e-3,
+        "{measured} vs {weight}"
+    );
     let total = world.walls.walls[0].total_force();
-    assert!((total.z + weight).abs() / weight < 1e-3, "wall reports {total:?}");
+    assert!(
+        (total.z + weight).abs() / weight < 1e-3,
+        "wall reports {total:?}"
+    );
 }
 
 /// A sphere released on an incline of `angle`; returns (acceleration along the slope, angular acceleration).
 fn incline_run(angle: Real, friction: Real) -> (Real, Real) {
     let g = 9.81;
-    let law = linear_law(5.6645e4, 4.5314e4, NormalDamping::MassSpecific(2000.0), friction);
+    let law = linear_law(
+        5.6645e4,
+        4.5314e4,
+        NormalDamping::MassSpecific(2000.0),
+        friction,
+    );
     let materials = MaterialTable::single(law, law);
     let (wall, down, normal) = incline(angle, 1.0);
     let m = mass(RADIUS);
     // Start at the static overlap so that no bounce disturbs the measurement.
     let overlap = m * g * angle.cos() / 5.6645e4;
     let mut world = WorldBuilder::new(settings(2e-6, g))
-        .particles(particles(&[sphere(normal * (RADIUS - overlap), Vector3::zeros())]))
+        .particles(particles(&[sphere(
+            normal * (RADIUS - overlap),
+            Vector3::zeros(),
+        )]))
         .walls(one_wall(wall))
         .materials(materials)
         .build()
@@ -164,12 +216,19 @@ fn incline_run(angle: Real, friction: Real) -> (Real, Real) {
     for _ in 0..settle {
         world.step().unwrap();
     }
-    let (t0, v0, w0) = (world.time, world.particles.velocity[0].dot(&down), world.particles.angular_velocity[0].y);
+    let (t0, v0, w0) = (
+        world.time,
+        world.particles.velocity[0].dot(&down),
+        world.particles.angular_velocity[0].y,
+    );
     for _ in 0..50_000 {
         world.step().unwrap();
     }
     let dt = world.time - t0;
-    ((world.particles.velocity[0].dot(&down) - v0) / dt, (world.particles.angular_velocity[0].y - w0) / dt)
+    (
+        (world.particles.velocity[0].dot(&down) - v0) / dt,
+        (world.particles.angular_velocity[0].y - w0) / dt,
+    )
 }
 
 #[test]
@@ -181,9 +240,19 @@ fn a_sphere_on_an_incline_rolls_then_slides_as_coulomb_says() {
     assert!(rolling.tan() <= 3.5 * mu);
     let (a, alpha) = incline_run(rolling, mu);
     let expected = 5.0 / 7.0 * g * rolling.sin();
-    println!("rolling: a = {a:.5} (5/7 g sin α = {expected:.5}), α·r = {:.5}", alpha * RADIUS);
-    assert!((a - expected).abs() / expected < 0.01, "rolling acceleration {a} vs {expected}");
-    assert!((alpha * RADIUS - a).abs() / a < 0.01, "no slip: α r = {} vs a = {a}", alpha * RADIUS);
+    println!(
+        "rolling: a = {a:.5} (5/7 g sin α = {expected:.5}), α·r = {:.5}",
+        alpha * RADIUS
+    );
+    assert!(
+        (a - expected).abs() / expected < 0.01,
+        "rolling acceleration {a} vs {expected}"
+    );
+    assert!(
+        (alpha * RADIUS - a).abs() / a < 0.01,
+        "no slip: α r = {} vs a = {a}",
+        alpha * RADIUS
+    );
     // tan α > 3.5 μ: slides at g (sin α − μ cos α), spins up at 5 μ g cos α / (2 r).
     let sliding = 45f64.to_radians();
     assert!(sliding.tan() > 3.5 * mu);
@@ -204,7 +273,10 @@ fn a_sliding_sphere_ends_up_rolling_at_five_sevenths() {
     let overlap = m * g / 5.6645e4;
     let v0 = 0.5;
     let mut world = WorldBuilder::new(settings(2e-6, g))
-        .particles(particles(&[sphere(vec3(0.0, 0.0, RADIUS - overlap), vec3(v0, 0.0, 0.0))]))
+        .particles(particles(&[sphere(
+            vec3(0.0, 0.0, RADIUS - overlap),
+            vec3(v0, 0.0, 0.0),
+        )]))
         .walls(one_wall(floor(1.0)))
         .materials(materials)
         .build()
@@ -215,7 +287,18 @@ fn a_sliding_sphere_ends_up_rolling_at_five_sevenths() {
     }
     let v = world.particles.velocity[0].x;
     let w = world.particles.angular_velocity[0].y;
-    println!("final speed {v:.5} (5/7 v0 = {:.5}), ω r = {:.5}", 5.0 / 7.0 * v0, w * RADIUS);
-    assert!((v - 5.0 / 7.0 * v0).abs() / (5.0 / 7.0 * v0) < 0.005, "final speed {v}");
-    assert!((w * RADIUS - v).abs() / v < 0.005, "rolling: ω r = {}", w * RADIUS);
+    println!(
+        "final speed {v:.5} (5/7 v0 = {:.5}), ω r = {:.5}",
+        5.0 / 7.0 * v0,
+        w * RADIUS
+    );
+    assert!(
+        (v - 5.0 / 7.0 * v0).abs() / (5.0 / 7.0 * v0) < 0.005,
+        "final speed {v}"
+    );
+    assert!(
+        (w * RADIUS - v).abs() / v < 0.005,
+        "rolling: ω r = {}",
+        w * RADIUS
+    );
 }

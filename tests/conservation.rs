@@ -16,7 +16,11 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
     let a = 0.025;
     let mut walls = WallSet::new();
     let mut face = |name: &str, origin: Vector3, u: Vector3, v: Vector3| {
-        walls.add(Wall::new(name, WallGeometry::Rectangle(Rectangle::new(origin, u, 2.0 * a, v, 2.0 * a, 1)), 0));
+        walls.add(Wall::new(
+            name,
+            WallGeometry::Rectangle(Rectangle::new(origin, u, 2.0 * a, v, 2.0 * a, 1)),
+            0,
+        ));
     };
     face("bottom", vec3(-a, -a, -a), Vector3::x(), Vector3::y());
     face("top", vec3(-a, -a, a), Vector3::y(), Vector3::x());
@@ -25,15 +29,23 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
     face("front", vec3(-a, -a, -a), Vector3::z(), Vector3::x());
     face("back", vec3(-a, a, -a), Vector3::x(), Vector3::z());
     for w in &walls.walls {
-        let WallGeometry::Rectangle(r) = &w.geometry else { unreachable!() };
+        let WallGeometry::Rectangle(r) = &w.geometry else {
+            unreachable!()
+        };
         // Every normal points to the centre of the box.
         let centre = r.origin + r.u * a + r.v * a;
-        assert!(r.normal().dot(&(-centre)) > 0.0, "{} faces outwards", w.name);
+        assert!(
+            r.normal().dot(&(-centre)) > 0.0,
+            "{} faces outwards",
+            w.name
+        );
     }
     let mut particles = ParticleSet::new();
     let mut seed = 12345u64;
     let mut next = move || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
     for ix in 0..4 {
@@ -53,7 +65,12 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
     }
     let m = mass(RADIUS);
     let (tc, _) = analytic_collision(2.8322e4, m / 2.0, 0.0);
-    let mut world = WorldBuilder::new(settings(tc / 50.0, 0.0)).particles(particles).walls(walls).materials(materials).build().unwrap();
+    let mut world = WorldBuilder::new(settings(tc / 50.0, 0.0))
+        .particles(particles)
+        .walls(walls)
+        .materials(materials)
+        .build()
+        .unwrap();
     let energy = |w: &silo_dem::World| w.particles.kinetic_energy() + w.normal_spring_energy();
     let e0 = energy(&world);
     let mut samples = Vec::new();
@@ -76,13 +93,26 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
         }
         assert!(step < 5_000_000, "too few collisions: {collisions_seen}");
     }
-    let worst = samples.iter().map(|(_, e)| ((e - e0) / e0).abs()).fold(0.0, f64::max);
+    let worst = samples
+        .iter()
+        .map(|(_, e)| ((e - e0) / e0).abs())
+        .fold(0.0, f64::max);
     // Drift: least-squares slope of the relative error over the run.
     let n = samples.len() as f64;
-    let (mt, me) = samples.iter().fold((0.0, 0.0), |(a, b), (t, e)| (a + t / n, b + (e - e0) / e0 / n));
-    let slope = samples.iter().map(|(t, e)| (t - mt) * ((e - e0) / e0 - me)).sum::<f64>() / samples.iter().map(|(t, _)| (t - mt).powi(2)).sum::<f64>();
+    let (mt, me) = samples.iter().fold((0.0, 0.0), |(a, b), (t, e)| {
+        (a + t / n, b + (e - e0) / e0 / n)
+    });
+    let slope = samples
+        .iter()
+        .map(|(t, e)| (t - mt) * ((e - e0) / e0 - me))
+        .sum::<f64>()
+        / samples.iter().map(|(t, _)| (t - mt).powi(2)).sum::<f64>();
     let duration = world.time;
     println!("{collisions_seen} contact onsets over {duration:.3} s: worst energy error {:.4} %, drift {:.2e} per run", worst * 100.0, slope * duration);
     assert!(worst < 1e-3, "energy error {worst}");
-    assert!((slope * duration).abs() < 5e-4, "systematic drift {}", slope * duration);
+    assert!(
+        (slope * duration).abs() < 5e-4,
+        "systematic drift {}",
+        slope * duration
+    );
 }

@@ -8,7 +8,13 @@ use silo_dem::WorldBuilder;
 
 fn bed(threads: usize) -> World {
     let (particles, walls) = dense_bed(600, 7, false);
-    WorldBuilder::new(settings(5.2711e-6, 9.81)).particles(particles).walls(walls).materials(paper_materials()).threads(threads).build().unwrap()
+    WorldBuilder::new(settings(5.2711e-6, 9.81))
+        .particles(particles)
+        .walls(walls)
+        .materials(paper_materials())
+        .threads(threads)
+        .build()
+        .unwrap()
 }
 
 fn bits(world: &World) -> Vec<u64> {
@@ -31,8 +37,16 @@ fn one_and_two_threads_give_identical_bits() {
         one.step().unwrap();
         two.step().unwrap();
     }
-    let in_contact = one.contacts.spring.iter().filter(|s| s.norm() > 0.0).count();
-    println!("{} listed pairs, {in_contact} with tangential history", one.contacts.pair_count());
+    let in_contact = one
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count();
+    println!(
+        "{} listed pairs, {in_contact} with tangential history",
+        one.contacts.pair_count()
+    );
     assert!(in_contact > 40, "tangential history in use: {in_contact}");
     assert_eq!(bits(&one), bits(&two));
 }

@@ -17,31 +17,54 @@ fn a_time_step_above_a_tenth_of_the_collision_time_is_refused() {
         .unwrap_err()
         .to_string();
     println!("{err}");
-    assert!(err.contains("time_step_s") && err.contains("t_c") && err.contains("particle-"), "{err}");
+    assert!(
+        err.contains("time_step_s") && err.contains("t_c") && err.contains("particle-"),
+        "{err}"
+    );
 }
 
 #[test]
 fn negative_stiffness_and_friction_are_refused_by_name() {
     let mut pair = Config::paper().contact.particle_particle;
     pair.normal_stiffness_n_per_m = -1.0;
-    let err = PairLaw::from_config(ContactModelKind::Linear, &pair, "contact.particle_particle").unwrap_err().to_string();
-    assert!(err.contains("contact.particle_particle.normal_stiffness_n_per_m") && err.contains("(0, ∞)"), "{err}");
+    let err = PairLaw::from_config(ContactModelKind::Linear, &pair, "contact.particle_particle")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("contact.particle_particle.normal_stiffness_n_per_m")
+            && err.contains("(0, ∞)"),
+        "{err}"
+    );
 
     let mut pair = Config::paper().contact.particle_wall;
     pair.friction = -0.1;
-    let err = PairLaw::from_config(ContactModelKind::Linear, &pair, "contact.particle_wall").unwrap_err().to_string();
-    assert!(err.contains("contact.particle_wall.friction") && err.contains("[0, ∞)"), "{err}");
+    let err = PairLaw::from_config(ContactModelKind::Linear, &pair, "contact.particle_wall")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("contact.particle_wall.friction") && err.contains("[0, ∞)"),
+        "{err}"
+    );
 
     // Through the configuration too.
     let mut config = Config::paper();
-    let err = config.apply_override("contact.particle_wall.friction=-0.2").unwrap_err().to_string();
-    assert!(err.contains("contact.particle_wall.friction") && err.contains("[0, 10]"), "{err}");
+    let err = config
+        .apply_override("contact.particle_wall.friction=-0.2")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("contact.particle_wall.friction") && err.contains("[0, 10]"),
+        "{err}"
+    );
 }
 
 #[test]
 fn overlapping_initial_particles_are_refused() {
     let err = WorldBuilder::new(settings(5e-6, 9.81))
-        .particles(particles(&[sphere(vec3(0.0, 0.0, 0.01), Vector3::zeros()), sphere(vec3(0.004, 0.0, 0.01), Vector3::zeros())]))
+        .particles(particles(&[
+            sphere(vec3(0.0, 0.0, 0.01), Vector3::zeros()),
+            sphere(vec3(0.004, 0.0, 0.01), Vector3::zeros()),
+        ]))
         .materials(paper_materials())
         .build()
         .unwrap_err()
@@ -52,14 +75,28 @@ fn overlapping_initial_particles_are_refused() {
 #[test]
 fn an_unstable_run_stops_with_a_diagnostic() {
     // A soft contact hit hard: the spheres pass into each other and the run stops.
-    let law = linear_law(1.0, 0.0, silo_dem::materials::NormalDamping::MassSpecific(0.0), 0.0);
+    let law = linear_law(
+        1.0,
+        0.0,
+        silo_dem::materials::NormalDamping::MassSpecific(0.0),
+        0.0,
+    );
     let materials = silo_dem::materials::MaterialTable::single(law, law);
     let mut world = WorldBuilder::new(settings(1e-3, 0.0))
-        .particles(particles(&[sphere(vec3(-0.0031, 0.0, 0.0), vec3(5.0, 0.0, 0.0)), sphere(vec3(0.0031, 0.0, 0.0), vec3(-5.0, 0.0, 0.0))]))
+        .particles(particles(&[
+            sphere(vec3(-0.0031, 0.0, 0.0), vec3(5.0, 0.0, 0.0)),
+            sphere(vec3(0.0031, 0.0, 0.0), vec3(-5.0, 0.0, 0.0)),
+        ]))
         .materials(materials)
         .build()
         .unwrap();
-    let err = (0..100).find_map(|_| world.step().err()).expect("must stop").to_string();
+    let err = (0..100)
+        .find_map(|_| world.step().err())
+        .expect("must stop")
+        .to_string();
     println!("{err}");
-    assert!(err.contains("overlap") && err.contains("particle 0") && err.contains("time step"), "{err}");
+    assert!(
+        err.contains("overlap") && err.contains("particle 0") && err.contains("time step"),
+        "{err}"
+    );
 }

@@ -45,12 +45,18 @@ pub struct ContactForce {
 
 /// Evaluates the law and advances the tangential spring `spring` (the contact history).
 #[inline(always)]
-pub fn evaluate(law: &PairLaw, contact: &ContactKinematics, spring: &mut Vector3, dt: Real) -> ContactForce {
+pub fn evaluate(
+    law: &PairLaw,
+    contact: &ContactKinematics,
+    spring: &mut Vector3,
+    dt: Real,
+) -> ContactForce {
     let n = contact.normal;
     let normal_speed = contact.relative_velocity.dot(&n);
     let tangential_velocity = contact.relative_velocity - n * normal_speed;
 
-    let (elastic, normal_stiffness) = normal_elastic_force(&law.elastic, contact.overlap, contact.effective_radius);
+    let (elastic, normal_stiffness) =
+        normal_elastic_force(&law.elastic, contact.overlap, contact.effective_radius);
     let damping_coefficient = normal_damping_force(law, normal_stiffness, contact.effective_mass);
     // Never attractive: the dashpot may not pull the bodies together as they separate.
     let normal_force = (elastic - damping_coefficient * normal_speed).max(0.0);

@@ -5,11 +5,18 @@ use crate::math::Real;
 
 /// Elastic normal force and the current normal stiffness dF/dδ (for damping).
 #[inline(always)]
-pub fn normal_elastic_force(elastic: &ElasticLaw, overlap: Real, effective_radius: Real) -> (Real, Real) {
+pub fn normal_elastic_force(
+    elastic: &ElasticLaw,
+    overlap: Real,
+    effective_radius: Real,
+) -> (Real, Real) {
     match *elastic {
-        ElasticLaw::Linear { normal_stiffness, .. } => (normal_stiffness * overlap, normal_stiffness),
+        ElasticLaw::Linear {
+            normal_stiffness, ..
+        } => (normal_stiffness * overlap, normal_stiffness),
         ElasticLaw::Hertz {
-            effective_youngs_modulus, ..
+            effective_youngs_modulus,
+            ..
         } => {
             let contact_radius = (effective_radius * overlap).sqrt();
             let stiffness = 2.0 * effective_youngs_modulus * contact_radius;
@@ -27,9 +34,13 @@ pub fn normal_damping_force(law: &PairLaw, normal_stiffness: Real, effective_mas
         NormalDamping::Restitution(e) => {
             let zeta = damping_ratio_from_restitution(e);
             match law.elastic {
-                ElasticLaw::Linear { .. } => 2.0 * zeta * (effective_mass * normal_stiffness).sqrt(),
+                ElasticLaw::Linear { .. } => {
+                    2.0 * zeta * (effective_mass * normal_stiffness).sqrt()
+                }
                 // EDEM / LIGGGHTS Hertz–Mindlin: 2 √(5/6) β √(S_n m*), with −β = ζ-like factor.
-                ElasticLaw::Hertz { .. } => 2.0 * (5.0f64 / 6.0).sqrt() * zeta * (effective_mass * normal_stiffness).sqrt(),
+                ElasticLaw::Hertz { .. } => {
+                    2.0 * (5.0f64 / 6.0).sqrt() * zeta * (effective_mass * normal_stiffness).sqrt()
+                }
             }
         }
     }

@@ -6,7 +6,11 @@ use crate::math::{Real, Vector3};
 
 /// Torque on particle i opposing the relative rotation, magnitude μ_r R* F_n.
 #[inline(always)]
-pub fn rolling_resistance_torque(law: &PairLaw, normal_force: Real, contact: &ContactKinematics) -> Vector3 {
+pub fn rolling_resistance_torque(
+    law: &PairLaw,
+    normal_force: Real,
+    contact: &ContactKinematics,
+) -> Vector3 {
     if law.rolling_friction == 0.0 {
         return Vector3::zeros();
     }

@@ -18,9 +18,13 @@ pub fn tangential_force(
 ) -> Vector3 {
     let n = contact.normal;
     let stiffness = match law.elastic {
-        ElasticLaw::Linear { tangential_stiffness, .. } => tangential_stiffness,
+        ElasticLaw::Linear {
+            tangential_stiffness,
+            ..
+        } => tangential_stiffness,
         ElasticLaw::Hertz {
-            effective_shear_modulus, ..
+            effective_shear_modulus,
+            ..
         } => 8.0 * effective_shear_modulus * (contact.effective_radius * contact.overlap).sqrt(),
     };
     // The contact plane turns as the bodies roll: rotate the spring into it, keeping its length.

@@ -1,13 +1,832 @@
-//! The paper's silo.
+//! The paper's silo: a planar bin with a flat-wedge hopper, an inverted-cone insert (a
+//! triangular prism in the slab), a plug under the outlet; fill, settle, discharge.
+//!
+//! Conventions: x across the silo (0 on the axis), z up with z = 0 at the orifice plane, y the
+//! slab normal (planar mode keeps every particle at y = 0). The hopper angle is measured from
+//! the horizontal; the insert height is that of its base above the orifice.
 
-use crate::config::Config;
-use crate::error::ConfigError;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::config::{Apex, Config, SiloGeometry};
+use crate::error::{CheckpointError, ConfigError, StepError};
+use crate::materials::{MaterialTable, PairLaw};
+use crate::math::{vec3, Real, Vector3};
+use crate::particles::{flags, ParticleSet, ParticleSpec};
+use crate::walls::{ConvexProfile, ProfileSweep, Rectangle, Wall, WallGeometry, WallSet};
+use crate::world::{SolverSettings, World, WorldBuilder};
+
+/// Half the y extent of the planar walls: far beyond the slab, so no sphere meets an edge.
+const SLAB_HALF_EXTENT: Real = 1.0;
+
+#[derive(Debug, Error)]
+pub enum SiloError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Step(#[from] StepError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+}
+
+/// The silo's outline in the x–z plane, derived from the configuration.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SiloLayout {
+    pub width: Real,
+    pub height: Real,
+    pub outlet_width: Real,
+    pub hopper_angle_from_horizontal: Real,
+    /// Height of the hopper–bin junction above the orifice.
+    pub hopper_height: Real,
+    pub slab_depth: Real,
+}
+
+impl SiloLayout {
+    pub fn new(config: &Config) -> Self {
+        let angle = config.silo.hopper_angle_deg.to_radians();
+        let width = config.silo.width_m;
+        let outlet = config.silo.outlet_width_m;
+        Self {
+            width,
+            height: config.silo.height_m,
+            outlet_width: outlet,
+            hopper_angle_from_horizontal: angle,
+            hopper_height: 0.5 * (width - outlet) * angle.tan(),
+            slab_depth: config.slab_depth_m(),
+        }
+    }
+
+    /// Length of one hopper wall, outlet edge to junction.
+    pub fn hopper_wall_length(&self) -> Real {
+        0.5 * (self.width - self.outlet_width) / self.hopper_angle_from_horizontal.cos()
+    }
+
+    /// Half-width of the silo at height z (hopper or bin).
+    pub fn half_width_at(&self, z: Real) -> Real {
+        if z >= self.hopper_height {
+            0.5 * self.width
+        } else {
+            0.5 * self.outlet_width + z.max(0.0) / self.hopper_angle_from_horizontal.tan()
+        }
+    }
+
+    /// Clearance of a point from the side walls (positive inside).
+    pub fn side_clearance(&self, x: Real, z: Real) -> Real {
+        let a = self.hopper_angle_from_horizontal;
+        let bin = 0.5 * self.width - x.abs();
+        // Distance to the hopper line through (outlet/2, 0) at angle a.
+        let hopper = (x.abs() - 0.5 * self.outlet_width) * -a.sin() + z * a.cos();
+        bin.min(hopper)
+    }
+
+    /// The outline as polylines (left wall, right wall) for drawings.
+    pub fn outline(&self) -> [Vec<(Real, Real)>; 2] {
+        let (w, o, h, top) = (
+            0.5 * self.width,
+            0.5 * self.outlet_width,
+            self.hopper_height,
+            self.height,
+        );
+        [
+            vec![(-o, 0.0), (-w, h), (-w, top)],
+            vec![(o, 0.0), (w, h), (w, top)],
+        ]
+    }
+}
+
+/// The insert's shape parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InsertShape {
+    pub vertex_angle_deg: Real,
+    pub base_radius: Real,
+    pub height_above_orifice: Real,
+    pub apex: Apex,
+}
+
+impl InsertShape {
+    pub fn from_config(config: &Config) -> Self {
+        Self {
+            vertex_angle_deg: config.insert.vertex_angle_deg,
+            base_radius: config.insert.base_radius_m,
+            height_above_orifice: config.insert.height_above_orifice_m,
+            apex: config.insert.apex,
+        }
+    }
+
+    /// Height of the apex above (apex up) or below (apex down) the base.
+    pub fn cone_height(&self) -> Real {
+        self.base_radius / (0.5 * self.vertex_angle_deg.to_radians()).tan()
+    }
+
+    /// Counter-clockwise vertices in (x, z): base corners and apex.
+    pub fn vertices(&self) -> Vec<[Real; 2]> {
+        let (r, h, c) = (
+            self.base_radius,
+            self.height_above_orifice,
+            self.cone_height(),
+        );
+        match self.apex {
+            Apex::Up => vec![[-r, h], [r, h], [0.0, h + c]],
+            Apex::Down => vec![[-r, h], [0.0, h - c], [r, h]],
+        }
+    }
+}
 
 /// Geometric feasibility of a silo configuration.
 pub struct SiloGeometryCheck;
 
 impl SiloGeometryCheck {
-    pub fn check(_config: &Config) -> Result<(), ConfigError> {
+    /// Refuses a silo that cannot be built and an insert that would touch a wall, stick out of
+    /// the silo or close the outlet.
+    pub fn check(config: &Config) -> Result<(), ConfigError> {
+        if config.silo.geometry == SiloGeometry::Cylindrical {
+            return Err(ConfigError::Infeasible {
+                key: "silo.geometry".into(),
+                reason: "the cylindrical silo is not built yet (issue 8); allowed: planar".into(),
+            });
+        }
+        let layout = SiloLayout::new(config);
+        if layout.outlet_width >= layout.width {
+            return Err(ConfigError::Infeasible {
+                key: "silo.outlet_width_m".into(),
+                reason: format!(
+                    "outlet {} m must be narrower than the silo ({} m)",
+                    layout.outlet_width, layout.width
+                ),
+            });
+        }
+        if layout.hopper_height >= layout.height {
+            return Err(ConfigError::Infeasible {
+                key: "silo.hopper_angle_deg".into(),
+                reason: format!(
+                    "the hopper would be {:.3} m tall, taller than the silo ({} m)",
+                    layout.hopper_height, layout.height
+                ),
+            });
+        }
+        let diameter = config.max_diameter_m();
+        if layout.outlet_width < 3.0 * diameter {
+            return Err(ConfigError::Infeasible {
+                key: "silo.outlet_width_m".into(),
+                reason: format!("outlet {} m is narrower than 3 particle diameters ({:.4} m): it would clog at once", layout.outlet_width, 3.0 * diameter),
+            });
+        }
+        if config.insert.enabled {
+            check_insert(&layout, &InsertShape::from_config(config), diameter)?;
+        }
         Ok(())
+    }
+}
+
+/// The insert must stay inside, keep a passage of 3 diameters to every wall and the outlet
+/// edges, and not reach below the orifice.
+pub fn check_insert(
+    layout: &SiloLayout,
+    shape: &InsertShape,
+    diameter: Real,
+) -> Result<(), ConfigError> {
+    let passage = 3.0 * diameter;
+    let describe = |v: &[Real; 2]| format!("({:.4}, {:.4}) m", v[0], v[1]);
+    let vertices = shape.vertices();
+    for v in &vertices {
+        if v[1] < 0.0 {
+            return Err(ConfigError::Infeasible {
+                key: "insert.height_above_orifice_m".into(),
+                reason: format!(
+                    "the insert would reach below the orifice (vertex at {})",
+                    describe(v)
+                ),
+            });
+        }
+        if v[1] > layout.height {
+            return Err(ConfigError::Infeasible {
+                key: "insert.height_above_orifice_m".into(),
+                reason: format!(
+                    "the insert would stick out of the top of the silo (vertex at {})",
+                    describe(v)
+                ),
+            });
+        }
+    }
+    // The clearance depends on angle, radius and height together: name all three.
+    let key =
+        "insert.vertex_angle_deg/insert.base_radius_m/insert.height_above_orifice_m".to_string();
+    for v in &vertices {
+        let clearance = layout.side_clearance(v[0], v[1]);
+        if clearance < diameter {
+            return Err(ConfigError::Infeasible {
+                key,
+                reason: format!(
+                    "the insert would touch a wall: vertex {} is {:.4} m from it, less than one particle diameter ({diameter:.4} m)",
+                    describe(v),
+                    clearance
+                ),
+            });
+        }
+        if clearance < passage {
+            return Err(ConfigError::Infeasible {
+                key,
+                reason: format!(
+                    "the insert would close the outlet: the passage at vertex {} is {:.4} m, less than 3 particle diameters ({passage:.4} m)",
+                    describe(v),
+                    clearance
+                ),
+            });
+        }
+        let to_edge = ((v[0].abs() - 0.5 * layout.outlet_width).powi(2) + v[1].powi(2)).sqrt();
+        if to_edge < passage && v[0].abs() <= 0.5 * layout.outlet_width + passage {
+            return Err(ConfigError::Infeasible {
+                key,
+                reason: format!("the insert would close the outlet: vertex {} is {to_edge:.4} m from the outlet edge, less than 3 particle diameters", describe(v)),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Live insert state: what it is and where it is heading, moved at bounded rates.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct InsertKinematics {
+    pub current: InsertShape,
+    pub target: InsertShape,
+    /// Enabled target; a disabled insert shrinks to nothing before it is switched off, and an
+    /// enabled one grows from nothing, so particles are pushed and never overlapped.
+    pub target_enabled: bool,
+    pub max_translation_speed: Real,
+    pub max_angle_rate_deg: Real,
+}
+
+/// Base radius of an insert that is "not there" yet: a sliver that touches nothing.
+const VANISHED_RADIUS: Real = 1e-4;
+
+impl InsertKinematics {
+    pub fn moving(&self) -> bool {
+        let (c, t) = (&self.current, &self.target_shape());
+        (c.vertex_angle_deg - t.vertex_angle_deg).abs() > 1e-9
+            || (c.height_above_orifice - t.height_above_orifice).abs() > 1e-12
+            || (c.base_radius - t.base_radius).abs() > 1e-12
+    }
+
+    fn target_shape(&self) -> InsertShape {
+        let mut target = self.target;
+        if !self.target_enabled {
+            target.base_radius = VANISHED_RADIUS;
+        }
+        target
+    }
+
+    /// Advances the current shape towards the target by one step; returns the new shape.
+    fn advance(&mut self, dt: Real) -> InsertShape {
+        let target = self.target_shape();
+        let toward =
+            |now: Real, goal: Real, rate: Real| now + (goal - now).clamp(-rate * dt, rate * dt);
+        let mut next = self.current;
+        next.vertex_angle_deg = toward(
+            next.vertex_angle_deg,
+            target.vertex_angle_deg,
+            self.max_angle_rate_deg,
+        );
+        next.height_above_orifice = toward(
+            next.height_above_orifice,
+            target.height_above_orifice,
+            self.max_translation_speed,
+        );
+        next.base_radius = toward(
+            next.base_radius,
+            target.base_radius,
+            self.max_translation_speed,
+        );
+        next
+    }
+}
+
+/// Discharged particles so far.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct DischargeCount {
+    pub particles: u64,
+    pub mass: Real,
+    /// (discharge time, cumulative particles, cumulative mass) at each discharge event.
+    pub history: Vec<(Real, u64, Real)>,
+}
+
+/// The silo scenario: a world plus the silo's walls, insert and discharge bookkeeping.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Silo {
+    pub config: Config,
+    pub layout: SiloLayout,
+    pub world: World,
+    pub left_hopper: u16,
+    pub right_hopper: u16,
+    pub left_bin: u16,
+    pub right_bin: u16,
+    pub plug: u16,
+    pub insert: Option<u16>,
+    pub insert_kinematics: InsertKinematics,
+    pub discharge: DischargeCount,
+    /// Simulation time at which the plug was removed.
+    pub discharge_start: Option<Real>,
+    pub initial_mass: Real,
+    pub initial_count: u64,
+    /// Height of the settled fill's surface.
+    pub fill_top: Real,
+    rng_state: u64,
+}
+
+/// SplitMix64: small, seedable, reproducible across platforms.
+fn next_random(state: &mut u64) -> Real {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as Real / (1u64 << 53) as Real
+}
+
+/// A planar wall segment from `a` to `b` in (x, z), active face on the right of a→b (x to the
+/// right, z up); segment 0 at `a`.
+fn planar_wall(name: &str, a: (Real, Real), b: (Real, Real), segments: u16, material: u16) -> Wall {
+    let along = vec3(b.0 - a.0, 0.0, b.1 - a.1);
+    let length = along.norm();
+    // Right of a→b: n = (dz, −dx); v = n × u makes u × v = n.
+    let u = along / length;
+    let normal = vec3(u.z, 0.0, -u.x);
+    let v = normal.cross(&u);
+    let origin = vec3(a.0, 0.0, a.1) - v * SLAB_HALF_EXTENT;
+    Wall::new(
+        name,
+        WallGeometry::Rectangle(Rectangle::new(
+            origin,
+            u,
+            length,
+            v,
+            2.0 * SLAB_HALF_EXTENT,
+            segments,
+        )),
+        material,
+    )
+}
+
+/// Solver settings and materials from the configuration.
+pub fn solver_setup(config: &Config) -> Result<(SolverSettings, MaterialTable), ConfigError> {
+    let pp = PairLaw::from_config(
+        config.contact.model,
+        &config.contact.particle_particle,
+        "contact.particle_particle",
+    )?;
+    let pw = PairLaw::from_config(
+        config.contact.model,
+        &config.contact.particle_wall,
+        "contact.particle_wall",
+    )?;
+    let settings = SolverSettings {
+        time_step: config.time_step_s,
+        gravity: vec3(0.0, 0.0, -config.gravity_m_per_s2),
+        planar: config.silo.geometry == SiloGeometry::Planar,
+        skin: config.solver.skin_fraction * config.min_diameter_m(),
+        max_overlap_fraction: config.solver.max_overlap_fraction,
+        impact_speed: config.contact.hertz_reference_speed_m_per_s,
+    };
+    Ok((settings, MaterialTable::single(pp, pw)))
+}
+
+impl Silo {
+    /// Builds the silo with its particles on a loose lattice, not yet settled.
+    pub fn build_unsettled(config: &Config) -> Result<Self, SiloError> {
+        config.validate()?;
+        let layout = SiloLayout::new(config);
+        let segments = config.pressure.segments as u16;
+        let bin_segments = config.pressure.bin_segments as u16;
+        let (o, w, h, top) = (
+            0.5 * layout.outlet_width,
+            0.5 * layout.width,
+            layout.hopper_height,
+            layout.height,
+        );
+        let mut walls = WallSet::new();
+        // Active faces point into the silo; hopper segment 0 (s1) at the outlet.
+        let left_hopper = walls.add(planar_wall("left_hopper", (-o, 0.0), (-w, h), segments, 0));
+        let right_hopper = walls.add(planar_wall("right_hopper", (w, h), (o, 0.0), segments, 0));
+        let left_bin = walls.add(planar_wall("left_bin", (-w, h), (-w, top), bin_segments, 0));
+        let right_bin = walls.add(planar_wall("right_bin", (w, top), (w, h), bin_segments, 0));
+        let plug = walls.add(planar_wall("plug", (o, 0.0), (-o, 0.0), 1, 0));
+        // right_hopper and right_bin run downwards (to keep the face inwards): their segment
+        // order is flipped when reported (`segment_normal_forces`), so s1 is always the lowest.
+        let shape = InsertShape::from_config(config);
+        let insert = config.insert.enabled.then(|| {
+            walls.add(Wall::new(
+                "insert",
+                WallGeometry::Profile(ConvexProfile::new(
+                    Vector3::zeros(),
+                    ProfileSweep::Extruded,
+                    shape.vertices(),
+                    layout.slab_depth,
+                )),
+                0,
+            ))
+        });
+
+        let particles = Self::lattice_fill(config, &layout, insert.map(|_| shape))?;
+        let (settings, materials) = solver_setup(config)?;
+        let world = WorldBuilder::new(settings)
+            .particles(particles)
+            .walls(walls)
+            .materials(materials)
+            .threads(config.solver.threads as usize)
+            .build()?;
+        let initial_mass = world.particles.active_mass();
+        let initial_count = world.particles.active_count() as u64;
+        Ok(Self {
+            config: config.clone(),
+            layout,
+            world,
+            left_hopper,
+            right_hopper,
+            left_bin,
+            right_bin,
+            plug,
+            insert,
+            insert_kinematics: InsertKinematics {
+                current: shape,
+                target: shape,
+                target_enabled: config.insert.enabled,
+                max_translation_speed: config.insert.max_translation_speed_m_per_s,
+                max_angle_rate_deg: config.insert.max_angle_rate_deg_per_s,
+            },
+            discharge: DischargeCount::default(),
+            discharge_start: None,
+            initial_mass,
+            initial_count,
+            fill_top: 0.0,
+            rng_state: config.seed ^ 0x5EED,
+        })
+    }
+
+    /// Triangular lattice with random jitter over the free area, bottom up; sizes drawn
+    /// 50/50 by number (shuffled), so the bed is mixed.
+    fn lattice_fill(
+        config: &Config,
+        layout: &SiloLayout,
+        insert: Option<InsertShape>,
+    ) -> Result<ParticleSet, SiloError> {
+        let count = config.particles.count as usize;
+        let diameters: Vec<Real> = config
+            .particles
+            .diameters_m
+            .iter()
+            .map(|d| d * config.particles.size_scale)
+            .collect();
+        let largest = diameters.iter().cloned().fold(0.0, Real::max);
+        let jitter = 0.02 * largest;
+        let spacing = largest * 1.01 + 2.0 * jitter;
+        let row_height = spacing * 3f64.sqrt() / 2.0;
+        let mut rng = config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111;
+        let insert_profile = insert.map(|s| {
+            ConvexProfile::new(Vector3::zeros(), ProfileSweep::Extruded, s.vertices(), 1.0)
+        });
+        let mut sites = Vec::with_capacity(count);
+        let mut row = 0usize;
+        while sites.len() < count {
+            let z = 0.5 * largest + jitter + row as Real * row_height;
+            if z + 0.5 * largest > layout.height {
+                return Err(ConfigError::Infeasible {
+                    key: "particles.count".into(),
+                    reason: format!(
+                        "{count} particles do not fit below the silo top ({} m): only {} placed",
+                        layout.height,
+                        sites.len()
+                    ),
+                }
+                .into());
+            }
+            // One global lattice (columns fixed across rows) keeps every site `spacing` apart.
+            let half = 0.5 * layout.width;
+            let offset = if row % 2 == 0 { 0.0 } else { 0.5 * spacing };
+            let mut x = -((half / spacing).floor() * spacing) + offset;
+            while x <= half && sites.len() < count {
+                let clear = layout.side_clearance(x, z) > 0.5 * largest + jitter
+                    && insert_profile.as_ref().is_none_or(|p| {
+                        p.closest_point(&vec3(x, 0.0, z), 1.0)
+                            .is_none_or(|hit| hit.distance > 0.5 * largest + jitter)
+                    });
+                if clear {
+                    sites.push((x, z));
+                }
+                x += spacing;
+            }
+            row += 1;
+        }
+        let mut particles = ParticleSet::new();
+        for (k, (x, z)) in sites.into_iter().enumerate() {
+            let diameter = diameters[k % diameters.len()];
+            let _ = next_random(&mut rng);
+            let dx = (next_random(&mut rng) - 0.5) * 2.0 * jitter;
+            let dz = (next_random(&mut rng) - 0.5) * 2.0 * jitter;
+            particles.add(ParticleSpec {
+                position: vec3(x + dx, 0.0, z + dz),
+                velocity: vec3(
+                    next_random(&mut rng) - 0.5,
+                    0.0,
+                    next_random(&mut rng) - 0.5,
+                ) * 0.05,
+                radius: 0.5 * diameter,
+                density: config.particles.density_kg_m3,
+                material: 0,
+                layer: 0,
+            });
+        }
+        // Shuffle the sizes so that the two diameters mix spatially (k % 2 alternates along rows,
+        // which would order them); swapping radii keeps every site non-overlapping because each
+        // site has room for the largest diameter.
+        for i in (1..particles.len()).rev() {
+            let j = (next_random(&mut rng) * (i + 1) as Real) as usize;
+            let (ri, rj) = (particles.radius[i], particles.radius[j]);
+            let (mi, mj) = (particles.mass[i], particles.mass[j]);
+            let (ii, ij) = (
+                particles.moment_of_inertia[i],
+                particles.moment_of_inertia[j],
+            );
+            particles.radius[i] = rj;
+            particles.radius[j] = ri;
+            particles.mass[i] = mj;
+            particles.mass[j] = mi;
+            particles.inverse_mass[i] = 1.0 / mj;
+            particles.inverse_mass[j] = 1.0 / mi;
+            particles.moment_of_inertia[i] = ij;
+            particles.moment_of_inertia[j] = ii;
+            particles.inverse_inertia[i] = 1.0 / ij;
+            particles.inverse_inertia[j] = 1.0 / ii;
+        }
+        Ok(particles)
+    }
+
+    /// Key of the configuration that shapes the fill: same key, same settled state.
+    pub fn fill_key(config: &Config) -> String {
+        let shaping = serde_json::json!({
+            "silo": config.silo, "insert": {
+                "enabled": config.insert.enabled, "vertex_angle_deg": config.insert.vertex_angle_deg,
+                "base_radius_m": config.insert.base_radius_m, "height_above_orifice_m": config.insert.height_above_orifice_m,
+                "apex": config.insert.apex },
+            "particles": config.particles, "contact": config.contact, "time_step_s": config.time_step_s,
+            "gravity": config.gravity_m_per_s2, "solver": { "skin": config.solver.skin_fraction },
+            "fill": { "ke": config.fill.settle_kinetic_energy_j, "max": config.fill.max_settle_time_s, "layers": config.fill.colour_layers },
+            "pressure": config.pressure, "seed": config.seed, "version": 1,
+        });
+        // FNV-1a 64 over the canonical JSON text.
+        let text = shaping.to_string();
+        let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+        });
+        format!("{hash:016x}")
+    }
+
+    /// Builds and settles the silo, or loads the settled fill from the cache.
+    /// `progress` is called with (simulated settle time, mean kinetic energy per particle).
+    pub fn filled(
+        config: &Config,
+        mut progress: impl FnMut(Real, Real),
+    ) -> Result<Self, SiloError> {
+        let cache = (!config.fill.cache_dir.is_empty()).then(|| {
+            std::path::Path::new(&config.fill.cache_dir)
+                .join(format!("fill-{}.ckpt", Self::fill_key(config)))
+        });
+        if let Some(path) = cache.as_ref().filter(|p| p.exists()) {
+            match Self::load(path, config) {
+                Ok(silo) => {
+                    log::info!("reusing the settled fill {}", path.display());
+                    return Ok(silo);
+                }
+                Err(e) => log::warn!("ignoring the cached fill {}: {e}", path.display()),
+            }
+        }
+        let mut silo = Self::build_unsettled(config)?;
+        silo.settle(&mut progress)?;
+        if let Some(path) = cache {
+            if let Err(e) = silo.save(&path) {
+                log::warn!("could not cache the settled fill: {e}");
+            }
+        }
+        Ok(silo)
+    }
+
+    /// Runs with the plug in until the mean kinetic energy per particle is below the threshold.
+    pub fn settle(&mut self, progress: &mut impl FnMut(Real, Real)) -> Result<(), SiloError> {
+        let threshold = self.config.fill.settle_kinetic_energy_j;
+        let check_every = (0.01 / self.world.settings.time_step).max(1.0) as u64;
+        let started = self.world.time;
+        // Settle at least 0.2 s so the lattice collapses before the energy is judged.
+        let min_time = 0.2f64.min(self.config.fill.max_settle_time_s);
+        loop {
+            for _ in 0..check_every {
+                self.world.step()?;
+            }
+            let n = self.world.particles.active_count().max(1) as Real;
+            let mean = self.world.particles.kinetic_energy() / n;
+            let elapsed = self.world.time - started;
+            progress(elapsed, mean);
+            if (elapsed >= min_time && mean < threshold)
+                || elapsed >= self.config.fill.max_settle_time_s
+            {
+                if mean >= threshold {
+                    log::warn!("fill not settled after {elapsed:.2} s (mean kinetic energy {mean:.3e} J > {threshold:.1e} J); going on");
+                }
+                break;
+            }
+        }
+        self.tag_layers();
+        self.world.time = 0.0;
+        self.world.step_count = 0;
+        Ok(())
+    }
+
+    /// Alternating colour layers by height (paper Fig. 2a).
+    fn tag_layers(&mut self) {
+        let p = &mut self.world.particles;
+        let top = (0..p.len())
+            .filter(|&i| p.is_active(i))
+            .map(|i| p.position[i].z + p.radius[i])
+            .fold(0.0, Real::max);
+        self.fill_top = top;
+        let layers = self.config.fill.colour_layers.max(1) as Real;
+        for i in 0..p.len() {
+            let fraction = (p.position[i].z / top).clamp(0.0, 0.999_999);
+            p.layer[i] = (fraction * layers) as u8;
+        }
+    }
+
+    /// Removes the plug: discharge starts now (t = 0 of the discharge).
+    pub fn start_discharge(&mut self) {
+        self.world.set_wall_enabled(self.plug, false);
+        self.discharge_start = Some(self.world.time);
+    }
+
+    /// Simulation time since the plug was removed.
+    pub fn discharge_time(&self) -> Real {
+        self.discharge_start.map_or(0.0, |t0| self.world.time - t0)
+    }
+
+    /// One step: the insert's kinematics, the solver, then the discharge bookkeeping.
+    pub fn step(&mut self) -> Result<(), SiloError> {
+        self.drive_insert();
+        self.world.step()?;
+        self.collect_discharged();
+        Ok(())
+    }
+
+    /// Sets the insert's vertex velocities so that the solver moves it one bounded step
+    /// towards the target (the contact law then sees the surface velocity).
+    fn drive_insert(&mut self) {
+        let Some(index) = self.insert else { return };
+        let dt = self.world.settings.time_step;
+        let kin = &mut self.insert_kinematics;
+        let wall = self.world.walls.get_mut(index);
+        let WallGeometry::Profile(profile) = &mut wall.geometry else {
+            return;
+        };
+        if !kin.moving() {
+            profile
+                .vertex_velocities
+                .iter_mut()
+                .for_each(|v| *v = [0.0; 2]);
+            if !kin.target_enabled && wall.enabled {
+                wall.enabled = false;
+                self.world.contacts.valid = false;
+            }
+            return;
+        }
+        if kin.target_enabled && !wall.enabled {
+            wall.enabled = true;
+            self.world.contacts.valid = false;
+        }
+        let next = kin.advance(dt);
+        for ((v, now), goal) in profile
+            .vertex_velocities
+            .iter_mut()
+            .zip(&profile.vertices)
+            .zip(next.vertices())
+        {
+            *v = [(goal[0] - now[0]) / dt, (goal[1] - now[1]) / dt];
+        }
+        kin.current = next;
+    }
+
+    /// A new insert target (validated by the caller's configuration check).
+    pub fn set_insert_target(&mut self, shape: InsertShape, enabled: bool) {
+        let kin = &mut self.insert_kinematics;
+        if self.insert.is_none() {
+            log::warn!("this silo was built without an insert; insert changes are ignored");
+            return;
+        }
+        if enabled && !kin.target_enabled && !self.world.walls.get(self.insert.unwrap()).enabled {
+            // Grow from nothing.
+            kin.current.base_radius = VANISHED_RADIUS;
+        }
+        kin.target = shape;
+        kin.target_enabled = enabled;
+    }
+
+    /// Removes (or re-inserts at the top) the particles that fell below the removal depth.
+    fn collect_discharged(&mut self) {
+        let Some(t0) = self.discharge_start else {
+            return;
+        };
+        let limit = -self.config.discharge.removal_depth_m;
+        let n = self.world.particles.len();
+        for i in 0..n {
+            if self.world.particles.flags[i] & flags::ACTIVE == 0
+                || self.world.particles.position[i].z > limit
+            {
+                continue;
+            }
+            let mass = self.world.particles.mass[i];
+            self.discharge.particles += 1;
+            self.discharge.mass += mass;
+            self.discharge.history.push((
+                self.world.time - t0,
+                self.discharge.particles,
+                self.discharge.mass,
+            ));
+            if self.config.discharge.recirculate {
+                let position = self.reinsertion_site(i);
+                self.world
+                    .reinsert(i, position, Vector3::new(0.0, 0.0, -0.1));
+            } else {
+                self.world.deactivate(i);
+            }
+        }
+    }
+
+    /// A free spot above the current fill surface for a recirculated particle.
+    fn reinsertion_site(&mut self, i: usize) -> Vector3 {
+        let p = &self.world.particles;
+        let radius = p.radius[i];
+        let surface = (0..p.len())
+            .filter(|&j| j != i && p.is_active(j) && p.position[j].z > 0.0)
+            .map(|j| p.position[j].z + p.radius[j])
+            .fold(0.0, Real::max);
+        let half = 0.5 * self.layout.width - 1.5 * radius;
+        for attempt in 0..200 {
+            let x = (next_random(&mut self.rng_state) * 2.0 - 1.0) * half;
+            let z = (surface + 2.0 * radius + attempt as Real * 0.25 * radius)
+                .min(self.layout.height - radius);
+            let candidate = vec3(x, 0.0, z);
+            let free = (0..p.len()).all(|j| {
+                j == i
+                    || !p.is_active(j)
+                    || (p.position[j] - candidate).norm() > p.radius[j] + radius + 0.1 * radius
+            });
+            if free {
+                return candidate;
+            }
+        }
+        vec3(0.0, 0.0, self.layout.height - radius)
+    }
+
+    /// Mean normal force per segment of (left, right) walls since the last call, lowest segment
+    /// first, and the steps averaged. Resets the walls' accumulators.
+    pub fn take_segment_forces(&mut self, left: u16, right: u16) -> (Vec<Real>, Vec<Real>, u64) {
+        let (left_force, _, steps) = self.world.walls.get_mut(left).take_average();
+        let (mut right_force, _, _) = self.world.walls.get_mut(right).take_average();
+        right_force.reverse();
+        (left_force, right_force, steps)
+    }
+
+    /// Particles inside the silo (above the orifice plane).
+    pub fn particles_in_silo(&self) -> u64 {
+        let p = &self.world.particles;
+        (0..p.len())
+            .filter(|&i| p.is_active(i) && p.position[i].z > 0.0)
+            .count() as u64
+    }
+
+    pub fn save(&self, path: &std::path::Path) -> Result<(), CheckpointError> {
+        let io = |source| CheckpointError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let bytes = bincode::serialize(self).map_err(|e| CheckpointError::Format {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let partial = path.with_extension("partial");
+        std::fs::write(&partial, bytes).map_err(io)?;
+        std::fs::rename(&partial, path).map_err(io)
+    }
+
+    /// Loads a saved silo; the live settings of `config` (recirculation, threads, output) apply.
+    pub fn load(path: &std::path::Path, config: &Config) -> Result<Self, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut silo: Silo = bincode::deserialize(&bytes).map_err(|e| CheckpointError::Format {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        silo.world.set_threads(config.solver.threads as usize);
+        silo.config = config.clone();
+        Ok(silo)
     }
 }

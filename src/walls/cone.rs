@@ -71,7 +71,8 @@ impl ConeFrustum {
         let rings = self.rings as Real;
         let radius_at = |f: Real| self.bottom_radius + (self.top_radius - self.bottom_radius) * f;
         let (r0, r1) = (radius_at(ring / rings), radius_at((ring + 1.0) / rings));
-        let slant = ((self.top_radius - self.bottom_radius).powi(2) + self.height.powi(2)).sqrt() / rings;
+        let slant =
+            ((self.top_radius - self.bottom_radius).powi(2) + self.height.powi(2)).sqrt() / rings;
         std::f64::consts::PI * (r0 + r1) * slant / self.sectors as Real
     }
 }

@@ -52,6 +52,7 @@ impl Cylinder {
     }
 
     pub fn segment_area(&self, _segment: usize) -> Real {
-        std::f64::consts::TAU * self.radius * self.height / (self.rings as Real * self.sectors as Real)
+        std::f64::consts::TAU * self.radius * self.height
+            / (self.rings as Real * self.sectors as Real)
     }
 }

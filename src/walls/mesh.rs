@@ -12,7 +12,10 @@ use crate::math::{Real, Vector3};
 #[derive(Debug, Error)]
 pub enum MeshError {
     #[error("cannot read STL {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("STL {path} is malformed: {message}")]
     Malformed { path: String, message: String },
 }
@@ -67,7 +70,8 @@ impl TriangleMesh {
             path: path.to_string(),
             message: message.to_string(),
         };
-        let is_ascii = bytes.starts_with(b"solid") && std::str::from_utf8(bytes).is_ok_and(|t| t.contains("facet"));
+        let is_ascii = bytes.starts_with(b"solid")
+            && std::str::from_utf8(bytes).is_ok_and(|t| t.contains("facet"));
         let mut triangles = Vec::new();
         if is_ascii {
             let text = std::str::from_utf8(bytes).map_err(|_| malformed("not UTF-8"))?;
@@ -75,7 +79,10 @@ impl TriangleMesh {
             for line in text.lines() {
                 let mut words = line.split_whitespace();
                 if words.next() == Some("vertex") {
-                    let xyz: Vec<Real> = words.map(|w| w.parse::<Real>()).collect::<Result<_, _>>().map_err(|_| malformed("bad vertex"))?;
+                    let xyz: Vec<Real> = words
+                        .map(|w| w.parse::<Real>())
+                        .collect::<Result<_, _>>()
+                        .map_err(|_| malformed("bad vertex"))?;
                     if xyz.len() != 3 {
                         return Err(malformed("vertex needs 3 coordinates"));
                     }
@@ -130,7 +137,10 @@ impl TriangleMesh {
     }
 
     pub fn area(&self) -> Real {
-        self.triangles.iter().map(|[a, b, c]| 0.5 * (b - a).cross(&(c - a)).norm()).sum()
+        self.triangles
+            .iter()
+            .map(|[a, b, c]| 0.5 * (b - a).cross(&(c - a)).norm())
+            .sum()
     }
 
     pub fn closest_point(&self, centre: &Vector3, range: Real) -> Option<WallPoint> {

@@ -142,11 +142,19 @@ impl Wall {
     /// Mean normal force per segment since the last call, and the number of steps averaged.
     pub fn take_average(&mut self) -> (Vec<Real>, Vector3, u64) {
         let steps = self.accumulated_steps.max(1) as Real;
-        let normal = self.accumulated_normal_force.iter().map(|f| f / steps).collect();
+        let normal = self
+            .accumulated_normal_force
+            .iter()
+            .map(|f| f / steps)
+            .collect();
         let force = self.accumulated_force.iter().sum::<Vector3>() / steps;
         let n = self.accumulated_steps;
-        self.accumulated_normal_force.iter_mut().for_each(|f| *f = 0.0);
-        self.accumulated_force.iter_mut().for_each(|f| *f = Vector3::zeros());
+        self.accumulated_normal_force
+            .iter_mut()
+            .for_each(|f| *f = 0.0);
+        self.accumulated_force
+            .iter_mut()
+            .for_each(|f| *f = Vector3::zeros());
         self.accumulated_steps = 0;
         (normal, force, n)
     }
@@ -159,7 +167,11 @@ impl Wall {
             *self = Self {
                 enabled: self.enabled,
                 velocity: self.velocity,
-                ..Self::new(std::mem::take(&mut self.name), self.geometry.clone(), self.material)
+                ..Self::new(
+                    std::mem::take(&mut self.name),
+                    self.geometry.clone(),
+                    self.material,
+                )
             };
         }
     }
@@ -190,7 +202,10 @@ impl WallSet {
     }
 
     pub fn find(&self, name: &str) -> Option<u16> {
-        self.walls.iter().position(|w| w.name == name).map(|i| i as u16)
+        self.walls
+            .iter()
+            .position(|w| w.name == name)
+            .map(|i| i as u16)
     }
 
     pub fn get(&self, index: u16) -> &Wall {

@@ -29,7 +29,12 @@ pub struct ConvexProfile {
 }
 
 impl ConvexProfile {
-    pub fn new(origin: Vector3, sweep: ProfileSweep, vertices: Vec<[Real; 2]>, depth: Real) -> Self {
+    pub fn new(
+        origin: Vector3,
+        sweep: ProfileSweep,
+        vertices: Vec<[Real; 2]>,
+        depth: Real,
+    ) -> Self {
         let n = vertices.len();
         Self {
             origin,
@@ -68,7 +73,10 @@ impl ConvexProfile {
 
     #[inline(always)]
     fn edge(&self, k: usize) -> ([Real; 2], [Real; 2]) {
-        (self.vertices[k], self.vertices[(k + 1) % self.vertices.len()])
+        (
+            self.vertices[k],
+            self.vertices[(k + 1) % self.vertices.len()],
+        )
     }
 
     /// Outward unit normal of face k (counter-clockwise polygon: the right-hand side).
@@ -109,14 +117,24 @@ impl ConvexProfile {
             if distance > range {
                 return None;
             }
-            (distance, q, [(p[0] - q[0]) / distance, (p[1] - q[1]) / distance], k)
+            (
+                distance,
+                q,
+                [(p[0] - q[0]) / distance, (p[1] - q[1]) / distance],
+                k,
+            )
         } else {
             let (signed, k) = deepest?;
             if signed < -range {
                 return None;
             }
             let normal = self.edge_normal(k);
-            (signed, [p[0] - signed * normal[0], p[1] - signed * normal[1]], normal, k)
+            (
+                signed,
+                [p[0] - signed * normal[0], p[1] - signed * normal[1]],
+                normal,
+                k,
+            )
         };
         let normal = match self.sweep {
             ProfileSweep::Extruded => Vector3::new(normal2[0], 0.0, normal2[1]),

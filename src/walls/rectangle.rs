@@ -19,7 +19,14 @@ pub struct Rectangle {
 
 impl Rectangle {
     /// `u` and `v` are normalised; they must be orthogonal.
-    pub fn new(origin: Vector3, u: Vector3, u_length: Real, v: Vector3, v_length: Real, segments: u16) -> Self {
+    pub fn new(
+        origin: Vector3,
+        u: Vector3,
+        u_length: Real,
+        v: Vector3,
+        v_length: Real,
+        segments: u16,
+    ) -> Self {
         Self {
             origin,
             u: u.normalize(),

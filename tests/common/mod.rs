@@ -12,8 +12,14 @@ pub const DENSITY: Real = 1033.0;
 /// The paper's particle–particle and particle–wall laws (Table 2, damping read as 1/s).
 pub fn paper_materials() -> MaterialTable {
     let config = silo_dem::config::Config::paper();
-    let pp = PairLaw::from_config(config.contact.model, &config.contact.particle_particle, "pp").unwrap();
-    let pw = PairLaw::from_config(config.contact.model, &config.contact.particle_wall, "pw").unwrap();
+    let pp = PairLaw::from_config(
+        config.contact.model,
+        &config.contact.particle_particle,
+        "pp",
+    )
+    .unwrap();
+    let pw =
+        PairLaw::from_config(config.contact.model, &config.contact.particle_wall, "pw").unwrap();
     MaterialTable::single(pp, pw)
 }
 
@@ -36,7 +42,14 @@ pub fn mass(radius: Real) -> Real {
 pub fn floor(half: Real) -> Wall {
     Wall::new(
         "floor",
-        WallGeometry::Rectangle(Rectangle::new(vec3(-half, -half, 0.0), Vector3::x(), 2.0 * half, Vector3::y(), 2.0 * half, 1)),
+        WallGeometry::Rectangle(Rectangle::new(
+            vec3(-half, -half, 0.0),
+            Vector3::x(),
+            2.0 * half,
+            Vector3::y(),
+            2.0 * half,
+            1,
+        )),
         0,
     )
 }
@@ -48,7 +61,14 @@ pub fn incline(angle: Real, half: Real) -> (Wall, Vector3, Vector3) {
     let normal = down.cross(&across);
     let wall = Wall::new(
         "incline",
-        WallGeometry::Rectangle(Rectangle::new(-down * half - across * half, down, 2.0 * half, across, 2.0 * half, 1)),
+        WallGeometry::Rectangle(Rectangle::new(
+            -down * half - across * half,
+            down,
+            2.0 * half,
+            across,
+            2.0 * half,
+            1,
+        )),
         0,
     );
     assert!(normal.z > 0.0);
@@ -94,9 +114,13 @@ pub fn analytic_collision(kn: Real, effective_mass: Real, gamma_per_s: Real) -> 
 
 /// A dense random bed of `n` spheres dropped into a box with four side walls and a floor.
 pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
-    let mut rng = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut rng = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     let mut next = move || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        rng = rng
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64) / ((1u64 << 53) as f64)
     };
     let width = 0.06;
@@ -105,11 +129,26 @@ pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
     let mut set = ParticleSet::new();
     for k in 0..n {
         let (col, row) = (k % per_row, k / per_row);
-        let (y, layer_row) = if planar { (0.0, row) } else { ((row % per_row) as f64 * spacing - width / 2.0 + spacing, row / per_row) };
+        let (y, layer_row) = if planar {
+            (0.0, row)
+        } else {
+            (
+                (row % per_row) as f64 * spacing - width / 2.0 + spacing,
+                row / per_row,
+            )
+        };
         let radius = if next() < 0.5 { 0.003 } else { 0.00375 };
         set.add(ParticleSpec {
-            position: vec3(col as f64 * spacing - width / 2.0 + spacing, y, 0.005 + layer_row as f64 * spacing),
-            velocity: vec3(next() - 0.5, if planar { 0.0 } else { next() - 0.5 }, next() - 0.5) * 0.2,
+            position: vec3(
+                col as f64 * spacing - width / 2.0 + spacing,
+                y,
+                0.005 + layer_row as f64 * spacing,
+            ),
+            velocity: vec3(
+                next() - 0.5,
+                if planar { 0.0 } else { next() - 0.5 },
+                next() - 0.5,
+            ) * 0.2,
             radius,
             density: DENSITY,
             material: 0,
@@ -120,19 +159,44 @@ pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
     walls.add(floor(1.0));
     let h = 2.0;
     let side = |name: &str, origin: Vector3, u: Vector3, v: Vector3| {
-        Wall::new(name, WallGeometry::Rectangle(Rectangle::new(origin, u, h, v, h, 1)), 0)
+        Wall::new(
+            name,
+            WallGeometry::Rectangle(Rectangle::new(origin, u, h, v, h, 1)),
+            0,
+        )
     };
     let a = width / 2.0;
     // Each side's active face points into the box: u × v = inward normal.
-    walls.add(side("left", vec3(-a, -1.0, 0.0), Vector3::y(), Vector3::z()));
-    walls.add(side("right", vec3(a, -1.0, 0.0), Vector3::z(), Vector3::y()));
+    walls.add(side(
+        "left",
+        vec3(-a, -1.0, 0.0),
+        Vector3::y(),
+        Vector3::z(),
+    ));
+    walls.add(side(
+        "right",
+        vec3(a, -1.0, 0.0),
+        Vector3::z(),
+        Vector3::y(),
+    ));
     if !planar {
-        walls.add(side("front", vec3(-1.0, -a, 0.0), Vector3::z(), Vector3::x()));
+        walls.add(side(
+            "front",
+            vec3(-1.0, -a, 0.0),
+            Vector3::z(),
+            Vector3::x(),
+        ));
         walls.add(side("back", vec3(-1.0, a, 0.0), Vector3::x(), Vector3::z()));
     }
     for w in &walls.walls[1..] {
-        let WallGeometry::Rectangle(r) = &w.geometry else { unreachable!() };
-        assert!(r.normal().dot(&-r.origin.xy().push(0.0)) > 0.0, "{} faces outwards", w.name);
+        let WallGeometry::Rectangle(r) = &w.geometry else {
+            unreachable!()
+        };
+        assert!(
+            r.normal().dot(&-r.origin.xy().push(0.0)) > 0.0,
+            "{} faces outwards",
+            w.name
+        );
     }
     (set, walls)
 }
@@ -145,7 +209,10 @@ pub fn clamped_restitution(zeta: Real) -> Real {
     let overlap = |t: Real| (-eta * t).exp() * (omega * t).sin() / omega;
     let rate = |t: Real| (-eta * t).exp() * ((omega * t).cos() - eta / omega * (omega * t).sin());
     let force = |t: Real| overlap(t) + 2.0 * eta * rate(t);
-    let (mut lo, mut hi) = (0.5 * std::f64::consts::PI / omega, std::f64::consts::PI / omega);
+    let (mut lo, mut hi) = (
+        0.5 * std::f64::consts::PI / omega,
+        std::f64::consts::PI / omega,
+    );
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if force(mid) > 0.0 {

@@ -1,0 +1,693 @@
+//! `silo-dem simulate`: fill, discharge and measure the silo, then write the summary, the
+//! time series and the figures. The node reuses [`Run`] step by step.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::config::Config;
+use crate::math::Real;
+use crate::measure::{self, VelocityField};
+use crate::report::output::{self, ParticleFrame};
+use crate::scenario::silo::{Silo, SiloError};
+use crate::snapshot::Telemetry;
+
+#[derive(Debug, Error)]
+pub enum SimulateError {
+    #[error(transparent)]
+    Silo(#[from] SiloError),
+    #[error("cannot write {path}: {source}")]
+    Output {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimulateError + '_ {
+    move |source| SimulateError::Output {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct SimulateOptions {
+    /// Simulated discharge time; `None`: until the silo is empty (or clogged), at most 30 s.
+    pub duration: Option<Real>,
+    pub out_dir: Option<PathBuf>,
+    /// Write a VTK file every this many simulated seconds.
+    pub vtk_every: Option<Real>,
+    pub progress: bool,
+}
+
+impl Default for SimulateOptions {
+    fn default() -> Self {
+        Self {
+            duration: None,
+            out_dir: None,
+            vtk_every: None,
+            progress: true,
+        }
+    }
+}
+
+/// One output interval, as a CSV row.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub time_s: Real,
+    pub discharged_particles: u64,
+    pub discharged_mass_kg: Real,
+    pub particles_per_s: Real,
+    pub mass_kg_per_s: Real,
+    pub particles_in_silo: u64,
+    pub left_pressure_pa: Vec<Real>,
+    pub right_pressure_pa: Vec<Real>,
+    pub insert_force_z_n: Real,
+    pub insert_vertex_angle_deg: Real,
+    pub insert_height_m: Real,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct MeanSegmentPressure {
+    pub left: Vec<Real>,
+    pub right: Vec<Real>,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub discharged_particles: u64,
+    pub discharge_rate_particles_per_s: Real,
+    pub mass_rate_kg_per_s: Real,
+    /// Which part of the run the mean rate covers.
+    pub rate_window: String,
+    pub rate_window_s: [Real; 2],
+    pub particles_remaining: u64,
+    pub initial_particles: u64,
+    pub initial_mass_kg: Real,
+    pub discharged_mass_kg: Real,
+    pub remaining_mass_kg: Real,
+    pub mean_segment_pressure_pa: MeanSegmentPressure,
+    pub mean_bin_pressure_pa: MeanSegmentPressure,
+    pub bin_segment_height_m: Vec<Real>,
+    pub low_speed_area_fraction: Real,
+    pub mean_outlet_speed_m_per_s: Real,
+    pub mean_insert_force_n: Real,
+    pub simulated_discharge_s: Real,
+    pub time_to_empty_s: Option<Real>,
+    pub clogged: bool,
+    pub fill_wall_seconds: Real,
+    pub fill_top_m: Real,
+    pub steps: u64,
+    pub wall_seconds: Real,
+    pub ns_per_particle_step: Real,
+    pub real_time_factor: Real,
+    pub threads: usize,
+    pub stage_seconds: Vec<(String, Real)>,
+    pub config: Config,
+}
+
+/// A discharge in progress: the silo plus the measurements that follow it.
+pub struct Run {
+    pub silo: Silo,
+    /// Velocity field over the steady part of the discharge, and over the whole run.
+    pub velocity: VelocityField,
+    pub velocity_all: VelocityField,
+    pub rows: Vec<Row>,
+    pub frames: Vec<ParticleFrame>,
+    interval_steps: u64,
+    steps_since_output: u64,
+    bin_sums: (Vec<Real>, Vec<Real>, Vec<Real>, u64),
+    frame_fractions: Vec<Real>,
+    particle_steps: u64,
+    solver_seconds: Real,
+    pub fill_wall_seconds: Real,
+    last_discharge_time: Real,
+}
+
+impl Run {
+    /// Fills (or loads the fill) and removes the plug.
+    pub fn start(
+        config: &Config,
+        mut fill_progress: impl FnMut(Real, Real),
+    ) -> Result<Self, SiloError> {
+        let clock = Instant::now();
+        let mut silo = Silo::filled(config, &mut fill_progress)?;
+        let fill_wall_seconds = clock.elapsed().as_secs_f64();
+        silo.world.reset_timings();
+        // Discard what the walls saw while settling.
+        let _ = measure::hopper_pressure(&mut silo, 0.0);
+        let _ = measure::bin_pressure(&mut silo);
+        let _ = measure::insert_state(&mut silo);
+        silo.start_discharge();
+        let interval_steps =
+            ((config.measure.output_interval_s / config.time_step_s).round() as u64).max(1);
+        let velocity = VelocityField::new(&silo);
+        let mut run = Self {
+            silo,
+            velocity_all: velocity.clone(),
+            velocity,
+            rows: Vec::new(),
+            frames: Vec::new(),
+            interval_steps,
+            steps_since_output: 0,
+            bin_sums: (Vec::new(), Vec::new(), Vec::new(), 0),
+            frame_fractions: vec![0.0, 0.2, 0.4, 0.6, 0.8],
+            particle_steps: 0,
+            solver_seconds: 0.0,
+            fill_wall_seconds,
+            last_discharge_time: 0.0,
+        };
+        run.capture_frame("t = 0 s (plug removed)".to_string());
+        run.frame_fractions.remove(0);
+        Ok(run)
+    }
+
+    fn capture_frame(&mut self, label: String) {
+        let p = &self.silo.world.particles;
+        let mut frame = ParticleFrame {
+            time: self.silo.discharge_time(),
+            label,
+            insert: self
+                .silo
+                .insert
+                .map(|_| self.silo.insert_kinematics.current),
+            ..ParticleFrame::default()
+        };
+        for i in 0..p.len() {
+            if p.is_active(i) && p.position[i].z > -0.02 {
+                frame.x.push(p.position[i].x);
+                frame.z.push(p.position[i].z);
+                frame.radius.push(p.radius[i]);
+                frame.layer.push(p.layer[i] as usize);
+            }
+        }
+        self.frames.push(frame);
+    }
+
+    /// Discharged mass fraction.
+    pub fn discharged_fraction(&self) -> Real {
+        self.silo.discharge.mass / self.silo.initial_mass
+    }
+
+    /// Advances one step; returns the telemetry when an output interval closed.
+    pub fn step(&mut self) -> Result<Option<Telemetry>, SiloError> {
+        let clock = Instant::now();
+        let active = self.silo.world.particles.active_count() as u64;
+        self.silo.step()?;
+        self.solver_seconds += clock.elapsed().as_secs_f64();
+        self.particle_steps += active;
+        if self.silo.discharge.particles > 0
+            && self
+                .silo
+                .discharge
+                .history
+                .last()
+                .is_some_and(|h| h.0 > self.last_discharge_time)
+        {
+            self.last_discharge_time = self.silo.discharge.history.last().unwrap().0;
+        }
+        self.steps_since_output += 1;
+        if self.steps_since_output < self.interval_steps {
+            return Ok(None);
+        }
+        self.steps_since_output = 0;
+        Ok(Some(self.output()))
+    }
+
+    /// Closes an output interval: pressures, discharge, insert, velocity sample, frames.
+    fn output(&mut self) -> Telemetry {
+        let window = self.silo.config.measure.output_interval_s;
+        let wall_pressure = measure::hopper_pressure(&mut self.silo, window);
+        let (centres, bin_left, bin_right) = measure::bin_pressure(&mut self.silo);
+        if self.bin_sums.3 == 0 {
+            self.bin_sums = (
+                centres,
+                vec![0.0; bin_left.len()],
+                vec![0.0; bin_right.len()],
+                0,
+            );
+        }
+        self.bin_sums
+            .1
+            .iter_mut()
+            .zip(&bin_left)
+            .for_each(|(s, p)| *s += p);
+        self.bin_sums
+            .2
+            .iter_mut()
+            .zip(&bin_right)
+            .for_each(|(s, p)| *s += p);
+        self.bin_sums.3 += 1;
+        let insert = measure::insert_state(&mut self.silo);
+        let discharge =
+            measure::discharge_state(&self.silo, self.silo.config.discharge.rate_window_s);
+        let fraction = self.discharged_fraction();
+        let steady = self.silo.config.discharge.recirculate || (0.15..=0.60).contains(&fraction);
+        if steady {
+            self.velocity.sample(&self.silo);
+        }
+        self.velocity_all.sample(&self.silo);
+        if let Some(&next) = self.frame_fractions.first() {
+            if !self.silo.config.discharge.recirculate && fraction >= next {
+                self.capture_frame(format!(
+                    "t = {:.2} s, {:.0} % discharged",
+                    self.silo.discharge_time(),
+                    100.0 * fraction
+                ));
+                self.frame_fractions.remove(0);
+            }
+        }
+        let time = self.silo.discharge_time();
+        self.rows.push(Row {
+            time_s: time,
+            discharged_particles: discharge.cumulative_particles,
+            discharged_mass_kg: discharge.cumulative_mass_kg,
+            particles_per_s: discharge.particles_per_s,
+            mass_kg_per_s: discharge.mass_kg_per_s,
+            particles_in_silo: discharge.particles_in_silo,
+            left_pressure_pa: wall_pressure.left_pressure_pa.clone(),
+            right_pressure_pa: wall_pressure.right_pressure_pa.clone(),
+            insert_force_z_n: insert.force_n[2],
+            insert_vertex_angle_deg: insert.vertex_angle_deg,
+            insert_height_m: insert.height_above_orifice_m,
+        });
+        Telemetry {
+            step: self.silo.world.step_count,
+            sim_time_s: self.silo.world.time,
+            wall_pressure,
+            discharge,
+            insert,
+        }
+    }
+
+    /// The silo is empty, or nothing has come out for 2 s (a stable arch).
+    pub fn finished(&self) -> (bool, bool) {
+        if self.silo.config.discharge.recirculate {
+            return (false, false);
+        }
+        let empty = self.silo.particles_in_silo() == 0;
+        let clogged = !empty && self.silo.discharge_time() - self.last_discharge_time > 2.0;
+        (empty || clogged, clogged)
+    }
+
+    /// Wall-clock seconds the solver spent, and ns per particle-step.
+    pub fn speed(&self) -> (Real, Real) {
+        (
+            self.solver_seconds,
+            1e9 * self.solver_seconds / self.particle_steps.max(1) as Real,
+        )
+    }
+
+    /// The steady-window field, or the whole run's when the run never reached the window.
+    pub fn velocity_field(&self) -> &VelocityField {
+        if self.velocity.samples > 0 {
+            &self.velocity
+        } else {
+            &self.velocity_all
+        }
+    }
+
+    pub fn summary(&self, clogged: bool) -> Summary {
+        let silo = &self.silo;
+        let recirculating = silo.config.discharge.recirculate;
+        let total_time = silo.discharge_time();
+        // Steady window: 15–60 % of the mass out, or the whole run when recirculating.
+        let (from, to, label) = if recirculating {
+            (0.0, total_time, "whole run (recirculating)".to_string())
+        } else {
+            let time_at = |fraction: Real| {
+                silo.discharge
+                    .history
+                    .iter()
+                    .find(|(_, _, m)| *m >= fraction * silo.initial_mass)
+                    .map(|h| h.0)
+            };
+            match (time_at(0.15), time_at(0.60)) {
+                (Some(a), Some(b)) if b > a => (a, b, "15-60 % of the mass discharged".to_string()),
+                _ => (
+                    0.0,
+                    total_time,
+                    "whole run (less than 60 % discharged)".to_string(),
+                ),
+            }
+        };
+        let (rate, mass_rate) = measure::mean_rate(silo, from, to);
+        let rows: Vec<&Row> = self
+            .rows
+            .iter()
+            .filter(|r| r.time_s > from && r.time_s <= to.max(from + 1e-9))
+            .collect();
+        let rows = if rows.is_empty() {
+            self.rows.iter().collect()
+        } else {
+            rows
+        };
+        let mean_of = |pick: &dyn Fn(&Row) -> &Vec<Real>| -> Vec<Real> {
+            let n = rows.len().max(1) as Real;
+            let len = rows.first().map_or(0, |r| pick(r).len());
+            (0..len)
+                .map(|k| rows.iter().map(|r| pick(r)[k]).sum::<Real>() / n)
+                .collect()
+        };
+        let bins = self.bin_sums.3.max(1) as Real;
+        let (seconds, ns) = self.speed();
+        Summary {
+            discharged_particles: silo.discharge.particles,
+            discharge_rate_particles_per_s: rate,
+            mass_rate_kg_per_s: mass_rate,
+            rate_window: label,
+            rate_window_s: [from, to],
+            particles_remaining: silo.particles_in_silo(),
+            initial_particles: silo.initial_count,
+            initial_mass_kg: silo.initial_mass,
+            discharged_mass_kg: silo.discharge.mass,
+            remaining_mass_kg: silo.world.particles.active_mass(),
+            mean_segment_pressure_pa: MeanSegmentPressure {
+                left: mean_of(&|r| &r.left_pressure_pa),
+                right: mean_of(&|r| &r.right_pressure_pa),
+            },
+            mean_bin_pressure_pa: MeanSegmentPressure {
+                left: self.bin_sums.1.iter().map(|s| s / bins).collect(),
+                right: self.bin_sums.2.iter().map(|s| s / bins).collect(),
+            },
+            bin_segment_height_m: self.bin_sums.0.clone(),
+            low_speed_area_fraction: self
+                .velocity_field()
+                .low_speed_area_fraction(silo.config.measure.low_speed_fraction),
+            mean_outlet_speed_m_per_s: self.velocity_field().mean_outlet_speed(),
+            mean_insert_force_n: rows.iter().map(|r| r.insert_force_z_n).sum::<Real>()
+                / rows.len().max(1) as Real,
+            simulated_discharge_s: total_time,
+            time_to_empty_s: (silo.particles_in_silo() == 0 && !recirculating)
+                .then_some(self.last_discharge_time),
+            clogged,
+            fill_wall_seconds: self.fill_wall_seconds,
+            fill_top_m: silo.fill_top,
+            steps: silo.world.step_count,
+            wall_seconds: seconds,
+            ns_per_particle_step: ns,
+            real_time_factor: if seconds > 0.0 {
+                total_time / seconds
+            } else {
+                0.0
+            },
+            threads: silo.world.threads(),
+            stage_seconds: silo
+                .world
+                .timings()
+                .report()
+                .into_iter()
+                .map(|(n, s)| (n.to_string(), s))
+                .collect(),
+            config: silo.config.clone(),
+        }
+    }
+
+    /// Writes summary.json, timeseries.csv, the figures and the velocity field.
+    pub fn write_outputs(&self, dir: &Path, summary: &Summary) -> Result<(), SimulateError> {
+        std::fs::create_dir_all(dir).map_err(output_error(dir))?;
+        let path = dir.join("summary.json");
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(summary).expect("summary serialises"),
+        )
+        .map_err(output_error(&path))?;
+        self.write_csv(&dir.join("timeseries.csv"))?;
+        let layout = &self.silo.layout;
+        let insert = self
+            .silo
+            .insert
+            .map(|_| self.silo.insert_kinematics.current);
+        let png = |name: &str, result: std::io::Result<()>| -> Result<(), SimulateError> {
+            let path = dir.join(name);
+            result.map_err(output_error(&path))
+        };
+        png(
+            "silo.png",
+            output::silo_drawing_png(&dir.join("silo.png"), layout, insert),
+        )?;
+        for (k, frame) in self.frames.iter().enumerate() {
+            let name = format!("flow_pattern_{k}.png");
+            png(
+                &name,
+                output::flow_pattern_png(&dir.join(&name), layout, frame),
+            )?;
+        }
+        let field = self.velocity_field();
+        let (u, w) = field.mean_velocity();
+        png(
+            "velocity_field.png",
+            output::velocity_field_png(
+                &dir.join("velocity_field.png"),
+                &format!("mean velocity over {} samples", field.samples),
+                layout,
+                insert,
+                (field.nx, field.nz),
+                field.origin,
+                field.cell,
+                &u,
+                &w,
+            ),
+        )?;
+        let times: Vec<Real> = self.rows.iter().map(|r| r.time_s).collect();
+        let segments = self.rows.first().map_or(0, |r| r.left_pressure_pa.len());
+        let per_segment: Vec<(String, Vec<Real>)> = (0..segments)
+            .map(|k| {
+                (
+                    format!("s{}", k + 1),
+                    self.rows
+                        .iter()
+                        .map(|r| 0.5 * (r.left_pressure_pa[k] + r.right_pressure_pa[k]))
+                        .collect(),
+                )
+            })
+            .collect();
+        png(
+            "pressure_segments.png",
+            output::lines_png(
+                &dir.join("pressure_segments.png"),
+                "normal pressure per hopper segment (mean of both walls)",
+                "time (s)",
+                "pressure (Pa)",
+                &times,
+                &per_segment,
+                false,
+            ),
+        )?;
+        let index: Vec<Real> = (1..=segments).map(|k| k as Real).collect();
+        let mean = &summary.mean_segment_pressure_pa;
+        let profile = vec![
+            ("left wall".to_string(), mean.left.clone()),
+            ("right wall".to_string(), mean.right.clone()),
+            (
+                "mean".to_string(),
+                mean.left
+                    .iter()
+                    .zip(&mean.right)
+                    .map(|(a, b)| 0.5 * (a + b))
+                    .collect(),
+            ),
+        ];
+        png(
+            "pressure_profile.png",
+            output::lines_png(
+                &dir.join("pressure_profile.png"),
+                "average normal pressure along the hopper wall",
+                "segment (s1 at the outlet)",
+                "pressure (Pa)",
+                &index,
+                &profile,
+                true,
+            ),
+        )?;
+        let rate = vec![(
+            "particles/s".to_string(),
+            self.rows.iter().map(|r| r.particles_per_s).collect(),
+        )];
+        png(
+            "discharge_rate.png",
+            output::lines_png(
+                &dir.join("discharge_rate.png"),
+                "discharge rate",
+                "time (s)",
+                "particles/s",
+                &times,
+                &rate,
+                false,
+            ),
+        )?;
+        Ok(())
+    }
+
+    fn write_csv(&self, path: &Path) -> Result<(), SimulateError> {
+        let segments = self.rows.first().map_or(0, |r| r.left_pressure_pa.len());
+        let mut text = String::from("time_s,discharged_particles,discharged_mass_kg,particles_per_s,mass_kg_per_s,particles_in_silo,insert_force_z_n,insert_vertex_angle_deg,insert_height_m");
+        for side in ["left", "right"] {
+            for k in 1..=segments {
+                text.push_str(&format!(",{side}_s{k}_pa"));
+            }
+        }
+        text.push('\n');
+        for r in &self.rows {
+            text.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{}",
+                r.time_s,
+                r.discharged_particles,
+                r.discharged_mass_kg,
+                r.particles_per_s,
+                r.mass_kg_per_s,
+                r.particles_in_silo,
+                r.insert_force_z_n,
+                r.insert_vertex_angle_deg,
+                r.insert_height_m
+            ));
+            for p in r.left_pressure_pa.iter().chain(&r.right_pressure_pa) {
+                text.push_str(&format!(",{p}"));
+            }
+            text.push('\n');
+        }
+        std::fs::write(path, text).map_err(output_error(path))
+    }
+
+    /// A VTK file of the particles in the silo now.
+    pub fn write_vtk(&self, path: &Path) -> Result<(), SimulateError> {
+        let p = &self.silo.world.particles;
+        let active: Vec<usize> = (0..p.len()).filter(|&i| p.is_active(i)).collect();
+        let positions: Vec<[Real; 3]> = active
+            .iter()
+            .map(|&i| [p.position[i].x, p.position[i].y, p.position[i].z])
+            .collect();
+        let velocities: Vec<[Real; 3]> = active
+            .iter()
+            .map(|&i| [p.velocity[i].x, p.velocity[i].y, p.velocity[i].z])
+            .collect();
+        let radius: Vec<Real> = active.iter().map(|&i| p.radius[i]).collect();
+        let layer: Vec<u8> = active.iter().map(|&i| p.layer[i]).collect();
+        output::write_vtk(path, &positions, &velocities, &radius, &layer)
+            .map_err(output_error(path))
+    }
+}
+
+/// Terminal progress bar (simulated time, real-time factor, ETA), or log lines off a terminal.
+pub struct Progress {
+    terminal: bool,
+    enabled: bool,
+    started: Instant,
+    last: Instant,
+}
+
+impl Progress {
+    pub fn new(enabled: bool) -> Self {
+        Self {
+            terminal: std::io::stderr().is_terminal(),
+            enabled,
+            started: Instant::now(),
+            last: Instant::now(),
+        }
+    }
+
+    pub fn update(&mut self, phase: &str, done: Real, total: Option<Real>, detail: &str) {
+        if !self.enabled
+            || self.last.elapsed().as_secs_f64() < if self.terminal { 0.2 } else { 10.0 }
+        {
+            return;
+        }
+        self.last = Instant::now();
+        let wall = self.started.elapsed().as_secs_f64();
+        let rtf = done / wall.max(1e-9);
+        let (bar, eta) = match total {
+            Some(total) if total > 0.0 => {
+                let fraction = (done / total).clamp(0.0, 1.0);
+                let filled = (fraction * 30.0) as usize;
+                let eta = if rtf > 0.0 { (total - done) / rtf } else { 0.0 };
+                (
+                    format!(
+                        "[{}{}] {:5.1}%",
+                        "#".repeat(filled),
+                        ".".repeat(30 - filled),
+                        100.0 * fraction
+                    ),
+                    format!(" ETA {eta:.0} s"),
+                )
+            }
+            _ => (String::new(), String::new()),
+        };
+        let line =
+            format!("{phase} {bar} t = {done:.3} s, real-time factor {rtf:.4}{eta} {detail}");
+        if self.terminal {
+            eprint!("\r{line}\x1b[K");
+        } else {
+            log::info!("{line}");
+        }
+    }
+
+    pub fn finish(&mut self) {
+        if self.enabled && self.terminal {
+            eprintln!();
+        }
+        self.started = Instant::now();
+    }
+}
+
+/// Runs the whole scenario: fill, discharge until `duration` or empty, outputs.
+pub fn simulate(
+    config: &Config,
+    options: &SimulateOptions,
+    mut on_telemetry: impl FnMut(&Telemetry, &Run),
+) -> Result<Summary, SimulateError> {
+    let mut progress = Progress::new(options.progress);
+    let max_fill = config.fill.max_settle_time_s;
+    let mut run = Run::start(config, |t, ke| {
+        progress.update("fill", t, Some(max_fill), &format!("mean KE {ke:.2e} J"))
+    })?;
+    progress.finish();
+    log::info!(
+        "filled {} particles in {:.1} s (fill top {:.3} m); discharging",
+        run.silo.initial_count,
+        run.fill_wall_seconds,
+        run.silo.fill_top
+    );
+    let limit = options.duration.unwrap_or(30.0);
+    let vtk_interval = options
+        .vtk_every
+        .map(|s| ((s / config.time_step_s).round() as u64).max(1));
+    let mut clogged = false;
+    if let (Some(dir), Some(_)) = (&options.out_dir, vtk_interval) {
+        std::fs::create_dir_all(dir.join("vtk")).map_err(output_error(dir))?;
+    }
+    let mut vtk_count = 0;
+    while run.silo.discharge_time() < limit {
+        if let Some(telemetry) = run.step()? {
+            on_telemetry(&telemetry, &run);
+            let detail = format!(
+                "{} discharged, {} in silo",
+                telemetry.discharge.cumulative_particles, telemetry.discharge.particles_in_silo
+            );
+            progress.update("discharge", run.silo.discharge_time(), Some(limit), &detail);
+            let (done, jammed) = run.finished();
+            if done && options.duration.is_none() {
+                clogged = jammed;
+                break;
+            }
+        }
+        if let (Some(dir), Some(every)) = (&options.out_dir, vtk_interval) {
+            if run.silo.world.step_count % every == 0 {
+                run.write_vtk(
+                    &dir.join("vtk")
+                        .join(format!("particles_{vtk_count:05}.vtk")),
+                )?;
+                vtk_count += 1;
+            }
+        }
+    }
+    progress.finish();
+    let summary = run.summary(clogged);
+    if let Some(dir) = &options.out_dir {
+        run.write_outputs(dir, &summary)?;
+    }
+    Ok(summary)
+}
