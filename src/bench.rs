@@ -21,7 +21,16 @@ pub struct BenchResult {
     pub ns_per_particle_step: Real,
     pub particle_steps_per_s: Real,
     pub neighbor_rebuilds: u64,
+    /// Listed (Verlet) pairs and touching pairs per particle at the end.
+    pub listed_pairs_per_particle: Real,
+    pub contacts_per_particle: Real,
     pub stage_seconds: Vec<(String, Real)>,
+    /// Cylindrical case: growth of the process's resident set (VmRSS) while the world was
+    /// built, and after the warm-up steps (all buffers allocated), per particle, bytes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub build_bytes_per_particle: Option<Real>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bytes_per_particle: Option<Real>,
 }
 
 fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, SiloError> {
@@ -42,13 +51,72 @@ fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, Sil
         ns_per_particle_step: 1e9 * seconds / particle_steps,
         particle_steps_per_s: particle_steps / seconds,
         neighbor_rebuilds: world.contacts.rebuilds - rebuilds,
+        listed_pairs_per_particle: world.contacts.pair_count() as Real / particles as Real,
+        contacts_per_particle: world
+            .contacts
+            .spring
+            .iter()
+            .filter(|s| s.norm_squared() > 0.0)
+            .count() as Real
+            / particles as Real,
         stage_seconds: world
             .timings()
             .report()
             .into_iter()
             .map(|(n, s)| (n.to_string(), s))
             .collect(),
+        build_bytes_per_particle: None,
+        bytes_per_particle: None,
     })
+}
+
+/// The process's resident set size (VmRSS of /proc/self/status), bytes; None off Linux.
+pub fn resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// The cylindrical silo at the paper's size (0.4 m cylinder, 30° conical hopper to a 0.08 m
+/// outlet, 60° cone insert at 0.06 m) filled with `count` bidisperse 6/7.5 mm spheres on the
+/// fill lattice, plug in; `warm_up` steps let the lattice start to collapse before timing.
+/// Memory per particle from the VmRSS growth.
+pub fn cylinder(
+    count: usize,
+    threads: usize,
+    warm_up: u64,
+    steps: u64,
+) -> Result<BenchResult, SiloError> {
+    let mut config = Config::paper();
+    config.silo.geometry = crate::config::SiloGeometry::Cylindrical;
+    config.silo.height_m = 0.7f64.max(0.7 * (count as Real / 100_000.0));
+    config.particles.count = count as u64;
+    config.pressure.sectors = 4;
+    config.solver.threads = threads as u64;
+    let before = resident_bytes();
+    let mut silo = Silo::build_unsettled(&config)?;
+    let built = resident_bytes();
+    for _ in 0..warm_up {
+        silo.world.step()?;
+    }
+    let warm = resident_bytes();
+    let n = silo.world.particles.len() as Real;
+    let per = |after: Option<u64>| {
+        before
+            .zip(after)
+            .map(|(b, a)| a.saturating_sub(b) as Real / n)
+    };
+    let mut result = measure(
+        &format!(
+            "cylindrical silo (paper size, cone insert), {count} bidisperse spheres, lattice fill collapsing after {warm_up} steps"
+        ),
+        &mut silo.world,
+        steps,
+    )?;
+    result.build_bytes_per_particle = per(built);
+    result.bytes_per_particle = per(warm);
+    Ok(result)
 }
 
 /// The paper's planar silo, settled (the fill is cached), plug in.

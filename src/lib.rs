@@ -21,11 +21,14 @@ pub mod particles;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod report;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod scenario;
 #[cfg(feature = "shm")]
 pub mod shm;
 pub mod simulate;
 pub mod snapshot;
+pub mod study;
 pub mod walls;
 pub mod world;
 

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
-use silo_dem::config::Config;
-use silo_dem::simulate::{simulate, SimulateOptions};
+use silo_dem::config::{Config, ParameterValue};
+use silo_dem::simulate::{simulate_with, SimulateOptions};
 
 #[derive(Parser)]
 #[command(
@@ -45,6 +45,180 @@ impl ConfigArgs {
     }
 }
 
+/// Recording and live changes of `simulate`.
+#[derive(clap::Args, Clone)]
+struct RecordArgs {
+    /// Record the node's topics into this MCAP file (log time = wall time of publication,
+    /// header stamps = simulation time).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Record them as a rosbag2 directory (MCAP + metadata.yaml).
+    #[arg(long = "record-bag", value_name = "DIR")]
+    record_bag: Option<PathBuf>,
+    /// Also record the particle cloud (sensor_msgs/PointCloud2) every this many simulated seconds.
+    #[arg(long = "record-particles-every", value_name = "S")]
+    record_particles_every: Option<f64>,
+    /// Change a live parameter at a discharge time, as the node would, e.g.
+    /// --set-at 0.2:insert.vertex_angle_deg=90 (repeatable).
+    #[arg(long = "set-at", value_name = "TIME:KEY=VALUE")]
+    set_at: Vec<String>,
+}
+
+/// `--set-at` entries grouped by time, in time order, each group checked against the
+/// configuration as changed by the groups before it.
+type Schedule = Vec<(f64, Vec<(String, ParameterValue)>)>;
+
+fn parse_set_at(entries: &[String], config: &Config) -> Result<Schedule> {
+    let mut schedule: Schedule = Vec::new();
+    for entry in entries {
+        let (time, assignment) = entry
+            .split_once(':')
+            .with_context(|| format!("--set-at {entry}: expected TIME:KEY=VALUE"))?;
+        let time: f64 = time
+            .trim()
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .with_context(|| format!("--set-at {entry}: '{time}' is not a discharge time (s)"))?;
+        let (key, text) = assignment
+            .split_once('=')
+            .with_context(|| format!("--set-at {entry}: expected TIME:KEY=VALUE"))?;
+        let key = key.trim();
+        let info = Config::parameter_info(key)
+            .with_context(|| format!("--set-at {entry}: unknown key '{key}'"))?;
+        anyhow::ensure!(
+            info.live,
+            "--set-at {entry}: '{key}' cannot be changed while the silo runs"
+        );
+        let value = ParameterValue::parse_for(key, info.parameter_type, text.trim())
+            .with_context(|| format!("--set-at {entry}"))?;
+        match schedule.iter_mut().find(|(t, _)| *t == time) {
+            Some((_, changes)) => changes.push((key.to_string(), value)),
+            None => schedule.push((time, vec![(key.to_string(), value)])),
+        }
+    }
+    schedule.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut check = config.clone();
+    for (time, changes) in &schedule {
+        check
+            .set_parameters(changes)
+            .with_context(|| format!("--set-at {time}"))?;
+    }
+    Ok(schedule)
+}
+
+#[cfg(feature = "record")]
+mod recording {
+    pub use silo_dem::record::RunTap as Tap;
+    use silo_dem::record::{report, stop_on_signals, RunRecordOptions, RunRecorder, DEFAULT_NODE};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+
+    pub type Recorder = RunRecorder;
+
+    /// The recorders (if asked for) and the stop flag that SIGINT/SIGTERM set.
+    pub fn start(
+        args: &super::RecordArgs,
+    ) -> anyhow::Result<(Option<Recorder>, Option<Tap>, Arc<AtomicBool>)> {
+        let recorder = RunRecorder::start(&RunRecordOptions {
+            file: args.record.clone(),
+            bag_dir: args.record_bag.clone(),
+            node: DEFAULT_NODE.to_string(),
+            particles_every_s: args.record_particles_every,
+        })?;
+        let tap = recorder.as_ref().map(RunRecorder::tap);
+        Ok((recorder, tap, stop_on_signals()?))
+    }
+
+    /// Finishes the files and prints what they hold and what recording cost the solver thread.
+    pub fn finish(
+        recorder: Option<Recorder>,
+        tap: Option<&Tap>,
+        summary: &silo_dem::simulate::Summary,
+    ) -> anyhow::Result<()> {
+        if let Some(tap) = tap {
+            let busy = tap.busy().as_secs_f64();
+            println!(
+                "recording: {:.3} ms on the solver thread, {:.5} % of its {:.1} s of steps",
+                1e3 * busy,
+                100.0 * busy / summary.wall_seconds.max(1e-9),
+                summary.wall_seconds
+            );
+        }
+        for (path, s) in recorder
+            .map(Recorder::finish)
+            .transpose()?
+            .unwrap_or_default()
+        {
+            let messages: u64 = s.messages.iter().map(|m| m.1).sum();
+            println!(
+                "recorded {messages} messages in {} chunks, {} bytes ({:.0} bytes per simulated second), into {} ({} dropped)",
+                s.chunks,
+                s.bytes,
+                s.bytes as f64 / summary.simulated_discharge_s.max(1e-9),
+                path.display(),
+                s.dropped
+            );
+        }
+        Ok(())
+    }
+
+    pub fn report(file: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()> {
+        let rec = report::read_recording(file)?;
+        let files = report::write_report(&rec, out)?;
+        print!("{}", report::describe(&rec));
+        println!(
+            "{} figures and {} ({} rows) in {}",
+            files.figures.len(),
+            files.csv.display(),
+            files.rows,
+            out.display()
+        );
+        Ok(())
+    }
+}
+
+#[cfg(not(feature = "record"))]
+mod recording {
+    use silo_dem::config::ParameterValue;
+    use silo_dem::simulate::Run;
+    use silo_dem::snapshot::Telemetry;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+
+    #[derive(Clone)]
+    pub struct Tap;
+    pub struct Recorder;
+
+    impl Tap {
+        pub fn parameters(&self, _: f64, _: &silo_dem::config::Config) {}
+        pub fn parameter_change(&self, _: f64, _: &[(String, ParameterValue)]) {}
+        pub fn telemetry(&mut self, _: &Telemetry, _: &Run) {}
+    }
+
+    pub fn start(
+        args: &super::RecordArgs,
+    ) -> anyhow::Result<(Option<Recorder>, Option<Tap>, Arc<AtomicBool>)> {
+        anyhow::ensure!(
+            args.record.is_none() && args.record_bag.is_none(),
+            "this silo-dem was built without the `record` feature"
+        );
+        Ok((None, None, Arc::new(AtomicBool::new(false))))
+    }
+
+    pub fn finish(
+        _: Option<Recorder>,
+        _: Option<&Tap>,
+        _: &silo_dem::simulate::Summary,
+    ) -> anyhow::Result<()> {
+        Ok(())
+    }
+
+    pub fn report(_: &std::path::Path, _: &std::path::Path) -> anyhow::Result<()> {
+        anyhow::bail!("this silo-dem was built without the `record` feature")
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Fill, discharge and measure the silo (default: the paper's, 60° insert at 0.06 m).
@@ -63,6 +237,17 @@ enum Command {
         /// Write VTK particle files every this many simulated seconds.
         #[arg(long = "vtk-every")]
         vtk_every: Option<f64>,
+        #[command(flatten)]
+        record: RecordArgs,
+    },
+    /// Figures and a CSV table from an MCAP recording (a cut-off one is read up to its last
+    /// complete chunk).
+    Report {
+        /// The .mcap file (of `simulate --record`, `node --record` or a rosbag2 directory).
+        file: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out/report")]
+        out: PathBuf,
     },
     /// Solver speed on dense beds: ns per particle-step, particle-steps/s.
     Bench {
@@ -77,6 +262,31 @@ enum Command {
         /// Particles in the 3D box case.
         #[arg(long = "box-particles", default_value_t = 32000)]
         box_particles: usize,
+        /// `default`: the planar silo and the 3D box; `cylinder`: only the cylindrical silo at
+        /// industrial particle counts (with memory per particle).
+        #[arg(long, default_value = "default", value_parser = ["default", "cylinder"])]
+        case: String,
+        /// Particles in the cylinder case.
+        #[arg(long = "cylinder-particles", default_value_t = 100_000)]
+        cylinder_particles: usize,
+    },
+    /// Reproduce a study: `study paper` runs the paper's section 3 (7 cases) and writes REPORT.md.
+    Study {
+        /// Which study.
+        #[arg(value_parser = ["paper"])]
+        which: String,
+        /// Output directory.
+        #[arg(long, default_value = "out/study-paper")]
+        out: PathBuf,
+        /// Reduced version (fewer particles, short discharge), a few minutes.
+        #[arg(long)]
+        quick: bool,
+        /// Directory of the case files (partial configurations, one per case).
+        #[arg(long = "cases-dir", default_value = "launch_config/paper_cases")]
+        cases_dir: PathBuf,
+        /// Cases run side by side (0 = one per core, one solver thread each).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
     },
     /// Print the resolved configuration, or every key with its range.
     Config {
@@ -86,10 +296,36 @@ enum Command {
         #[arg(long)]
         keys: bool,
     },
+    /// Run as a ROS 2 node: topics, live parameters and co-simulation services, until
+    /// SIGINT/SIGTERM. discharge.recirculate defaults to true here.
+    #[cfg(feature = "ros")]
+    Node {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Make every parameter read-only (plant monitoring: no reconfiguration from the graph).
+        #[arg(long = "lock-parameters")]
+        lock_parameters: bool,
+        /// RPC-over-DDS mapping of the services: enhanced (Fast DDS) or cyclone (rmw_cyclonedds).
+        #[arg(long = "service-mapping", default_value = "enhanced")]
+        service_mapping: String,
+        /// Record every published message into this MCAP file.
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
+        /// Record them as a rosbag2 directory (MCAP + metadata.yaml).
+        #[arg(long = "record-bag", value_name = "DIR")]
+        record_bag: Option<PathBuf>,
+        /// ROS arguments, up to an optional `--`: -r __node:=NAME, -r __ns:=/NS, -r FROM:=TO,
+        /// -p KEY:=VALUE, --params-file FILE.
+        #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_terminator = "--", value_name = "ARGS")]
+        ros_args: Option<Vec<String>>,
+    },
 }
 
 fn main() -> Result<()> {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("info,rustdds=warn,ros2_client=warn"),
+    )
+    .init();
     let cli = Cli::parse();
     match cli.command {
         Command::Simulate {
@@ -98,6 +334,7 @@ fn main() -> Result<()> {
             out,
             threads,
             vtk_every,
+            record,
         } => {
             let mut config = config.resolve()?;
             if let Some(threads) = threads {
@@ -109,7 +346,40 @@ fn main() -> Result<()> {
                 vtk_every,
                 progress: true,
             };
-            let summary = simulate(&config, &options, |_, _| {})?;
+            let mut schedule = parse_set_at(&record.set_at, &config)?
+                .into_iter()
+                .peekable();
+            let (recorder, mut tap, stop) = recording::start(&record)?;
+            if let Some(tap) = &tap {
+                tap.parameters(0.0, &config);
+            }
+            let events = tap.clone();
+            let summary = simulate_with(
+                &config,
+                &options,
+                |telemetry, run| {
+                    if let Some(tap) = tap.as_mut() {
+                        tap.telemetry(telemetry, run);
+                    }
+                },
+                |run| {
+                    while let Some((time, changes)) =
+                        schedule.next_if(|(time, _)| run.silo.discharge_time() >= *time)
+                    {
+                        match run.set_live_parameters(&changes) {
+                            Ok(()) => {
+                                log::info!("t = {time} s: set {changes:?}");
+                                if let Some(tap) = &events {
+                                    tap.parameter_change(run.silo.world.time, &changes);
+                                }
+                            }
+                            Err(e) => log::warn!("--set-at {time}: {e}"),
+                        }
+                    }
+                    !stop.load(std::sync::atomic::Ordering::Relaxed)
+                },
+            )?;
+            recording::finish(recorder, tap.as_ref(), &summary)?;
             println!(
                 "discharged {} of {} particles in {:.2} s: {:.1} particles/s ({:.4} kg/s, {}); low-speed zone {:.1} %; {:.1} ns/particle-step, real-time factor {:.4}",
                 summary.discharged_particles,
@@ -124,21 +394,49 @@ fn main() -> Result<()> {
             );
             println!("outputs in {}", out.display());
         }
+        Command::Report { file, out } => recording::report(&file, &out)?,
         Command::Bench {
             threads,
             json,
             steps,
             box_particles,
+            case,
+            cylinder_particles,
         } => {
-            let cases = [
-                silo_dem::bench::paper_planar(threads, steps * 5)?,
-                silo_dem::bench::box_3d(box_particles, threads, steps)?,
-            ];
+            let mut cases = Vec::new();
+            if case == "cylinder" {
+                cases.push(silo_dem::bench::cylinder(
+                    cylinder_particles,
+                    threads,
+                    steps,
+                    steps,
+                )?);
+            } else {
+                cases.push(silo_dem::bench::paper_planar(threads, steps * 5)?);
+            }
+            // --box-particles 0 skips the 3D case (e.g. for an instruction count of the planar one).
+            if box_particles > 0 && case != "cylinder" {
+                cases.push(silo_dem::bench::box_3d(box_particles, threads, steps)?);
+            }
             for case in &cases {
                 println!(
-                    "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps)",
-                    case.case, case.particles, case.threads, case.ns_per_particle_step, case.particle_steps_per_s, case.neighbor_rebuilds, case.steps
+                    "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps, {:.2} listed pairs and {:.2} sticking contacts per particle)",
+                    case.case,
+                    case.particles,
+                    case.threads,
+                    case.ns_per_particle_step,
+                    case.particle_steps_per_s,
+                    case.neighbor_rebuilds,
+                    case.steps,
+                    case.listed_pairs_per_particle,
+                    case.contacts_per_particle
                 );
+                if let Some(bytes) = case.bytes_per_particle {
+                    println!(
+                        "    memory: {bytes:.0} bytes per particle after the warm-up ({:.0} after the build), from VmRSS",
+                        case.build_bytes_per_particle.unwrap_or(0.0)
+                    );
+                }
                 for (stage, seconds) in &case.stage_seconds {
                     println!(
                         "    {stage:>16}: {:5.1} %",
@@ -161,6 +459,46 @@ fn main() -> Result<()> {
                 });
                 println!("{value}");
             }
+        }
+        #[cfg(feature = "ros")]
+        Command::Node {
+            config,
+            lock_parameters,
+            service_mapping,
+            record,
+            record_bag,
+            ros_args,
+        } => {
+            let args = silo_dem::ros::app::NodeArgs {
+                config: config.config,
+                set: config.set,
+                lock_parameters,
+                service_mapping: service_mapping.parse()?,
+                record,
+                record_bag,
+                ros_args: ros_args.unwrap_or_default(),
+            };
+            let summary = silo_dem::ros::app::run_node(&args)?;
+            log::info!("node stopped by {}", summary.stopped_by);
+        }
+        Command::Study {
+            which: _,
+            out,
+            quick,
+            cases_dir,
+            jobs,
+        } => {
+            let options = silo_dem::study::StudyOptions {
+                out_dir: out.clone(),
+                cases_dir,
+                quick,
+                jobs,
+            };
+            let study = silo_dem::study::run_paper_study(&options)?;
+            for finding in &study.findings {
+                println!("{}: {}", finding.title, finding.verdict.text());
+            }
+            println!("report: {}", out.join("REPORT.md").display());
         }
         Command::Config { config, keys } => {
             if keys {

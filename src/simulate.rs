@@ -8,11 +8,12 @@ use std::time::Instant;
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::config::Config;
+use crate::config::{Config, ParameterValue, SiloGeometry};
+use crate::error::ConfigError;
 use crate::math::Real;
 use crate::measure::{self, VelocityField};
 use crate::report::output::{self, ParticleFrame};
-use crate::scenario::silo::{Silo, SiloError};
+use crate::scenario::silo::{InsertShape, Silo, SiloError};
 use crate::snapshot::Telemetry;
 
 #[derive(Debug, Error)]
@@ -107,6 +108,17 @@ pub struct Summary {
     pub real_time_factor: Real,
     pub threads: usize,
     pub stage_seconds: Vec<(String, Real)>,
+    /// Cylindrical silo only: the particle size scale factor (`particles.size_scale`, every
+    /// diameter multiplied by it) and the scaled diameters.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub particle_size_scale: Option<Real>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub particle_diameters_m: Option<Vec<Real>>,
+    /// Cylindrical silo with `pressure.sectors` > 1: mean pressure per hopper ring sector,
+    /// `[ring][sector]`, ring s1 at the outlet, sector k over azimuths [k, k+1)·360°/sectors
+    /// from +x. (`mean_segment_pressure_pa.left` and `.right` both hold the ring means.)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ring_sector_pressure_pa: Option<Vec<Vec<Real>>>,
     pub config: Config,
 }
 
@@ -121,6 +133,8 @@ pub struct Run {
     interval_steps: u64,
     steps_since_output: u64,
     bin_sums: (Vec<Real>, Vec<Real>, Vec<Real>, u64),
+    /// Cylindrical silo: per output interval, the hopper ring-sector pressures (time, values).
+    sector_rows: Vec<(Real, Vec<Vec<Real>>)>,
     frame_fractions: Vec<Real>,
     particle_steps: u64,
     solver_seconds: Real,
@@ -155,6 +169,7 @@ impl Run {
             interval_steps,
             steps_since_output: 0,
             bin_sums: (Vec::new(), Vec::new(), Vec::new(), 0),
+            sector_rows: Vec::new(),
             frame_fractions: vec![0.0, 0.2, 0.4, 0.6, 0.8],
             particle_steps: 0,
             solver_seconds: 0.0,
@@ -177,8 +192,14 @@ impl Run {
                 .map(|_| self.silo.insert_kinematics.current),
             ..ParticleFrame::default()
         };
+        // Cylindrical silo: the vertical mid-plane slice, one largest diameter thick.
+        let slice = if self.silo.config.silo.geometry == SiloGeometry::Cylindrical {
+            0.5 * self.silo.config.max_diameter_m()
+        } else {
+            Real::INFINITY
+        };
         for i in 0..p.len() {
-            if p.is_active(i) && p.position[i].z > -0.02 {
+            if p.is_active(i) && p.position[i].z > -0.02 && p.position[i].y.abs() < slice {
                 frame.x.push(p.position[i].x);
                 frame.z.push(p.position[i].z);
                 frame.radius.push(p.radius[i]);
@@ -186,6 +207,33 @@ impl Run {
             }
         }
         self.frames.push(frame);
+    }
+
+    /// Applies live parameter changes the way the node does: only keys marked live, checked
+    /// all or nothing against the whole configuration ([`Config::set_parameters`]); an insert
+    /// change becomes the insert's new target, reached at the bounded rates.
+    pub fn set_live_parameters(
+        &mut self,
+        changes: &[(String, ParameterValue)],
+    ) -> Result<(), ConfigError> {
+        for (key, _) in changes {
+            let info = Config::parameter_info(key)
+                .ok_or_else(|| ConfigError::UnknownKey { key: key.clone() })?;
+            if !info.live {
+                return Err(ConfigError::ReadOnly {
+                    key: key.clone(),
+                    reason: "it cannot be changed while the silo runs".to_string(),
+                });
+            }
+        }
+        let mut config = self.silo.config.clone();
+        config.set_parameters(changes)?;
+        if changes.iter().any(|(key, _)| key.starts_with("insert.")) {
+            self.silo
+                .set_insert_target(InsertShape::from_config(&config), config.insert.enabled);
+        }
+        self.silo.config = config;
+        Ok(())
     }
 
     /// Discharged mass fraction.
@@ -221,7 +269,13 @@ impl Run {
     /// Closes an output interval: pressures, discharge, insert, velocity sample, frames.
     fn output(&mut self) -> Telemetry {
         let window = self.silo.config.measure.output_interval_s;
-        let wall_pressure = measure::hopper_pressure(&mut self.silo, window);
+        let wall_pressure = if self.silo.config.silo.geometry == SiloGeometry::Cylindrical {
+            let (snapshot, sectors) = measure::hopper_ring_pressure(&mut self.silo, window);
+            self.sector_rows.push((self.silo.discharge_time(), sectors));
+            snapshot
+        } else {
+            measure::hopper_pressure(&mut self.silo, window)
+        };
         let (centres, bin_left, bin_right) = measure::bin_pressure(&mut self.silo);
         if self.bin_sums.3 == 0 {
             self.bin_sums = (
@@ -355,6 +409,31 @@ impl Run {
         };
         let bins = self.bin_sums.3.max(1) as Real;
         let (seconds, ns) = self.speed();
+        let cylindrical = silo.config.silo.geometry == SiloGeometry::Cylindrical;
+        let ring_sector_pressure_pa =
+            (cylindrical && silo.config.pressure.sectors > 1).then(|| {
+                let chosen: Vec<&Vec<Vec<Real>>> = self
+                    .sector_rows
+                    .iter()
+                    .filter(|(t, _)| *t > from && *t <= to.max(from + 1e-9))
+                    .map(|(_, v)| v)
+                    .collect();
+                let chosen = if chosen.is_empty() {
+                    self.sector_rows.iter().map(|(_, v)| v).collect()
+                } else {
+                    chosen
+                };
+                let n = chosen.len().max(1) as Real;
+                chosen.first().map_or(Vec::new(), |first| {
+                    (0..first.len())
+                        .map(|r| {
+                            (0..first[r].len())
+                                .map(|k| chosen.iter().map(|v| v[r][k]).sum::<Real>() / n)
+                                .collect()
+                        })
+                        .collect()
+                })
+            });
         Summary {
             discharged_particles: silo.discharge.particles,
             discharge_rate_particles_per_s: rate,
@@ -403,6 +482,16 @@ impl Run {
                 .into_iter()
                 .map(|(n, s)| (n.to_string(), s))
                 .collect(),
+            particle_size_scale: cylindrical.then_some(silo.config.particles.size_scale),
+            particle_diameters_m: cylindrical.then(|| {
+                silo.config
+                    .particles
+                    .diameters_m
+                    .iter()
+                    .map(|d| d * silo.config.particles.size_scale)
+                    .collect()
+            }),
+            ring_sector_pressure_pa,
             config: silo.config.clone(),
         }
     }
@@ -453,6 +542,25 @@ impl Run {
                 &w,
             ),
         )?;
+        if let Some((u, w)) = field.azimuthal_mirrored() {
+            png(
+                "velocity_field_azimuthal.png",
+                output::velocity_field_png(
+                    &dir.join("velocity_field_azimuthal.png"),
+                    &format!(
+                        "azimuthal mean velocity (rho, z), mirrored, over {} samples",
+                        field.samples
+                    ),
+                    layout,
+                    insert,
+                    (field.nx, field.nz),
+                    field.origin,
+                    field.cell,
+                    &u,
+                    &w,
+                ),
+            )?;
+        }
         let times: Vec<Real> = self.rows.iter().map(|r| r.time_s).collect();
         let segments = self.rows.first().map_or(0, |r| r.left_pressure_pa.len());
         let per_segment: Vec<(String, Vec<Real>)> = (0..segments)
@@ -637,7 +745,19 @@ impl Progress {
 pub fn simulate(
     config: &Config,
     options: &SimulateOptions,
+    on_telemetry: impl FnMut(&Telemetry, &Run),
+) -> Result<Summary, SimulateError> {
+    simulate_with(config, options, on_telemetry, |_| true)
+}
+
+/// As [`simulate`], with `before_step` called before every discharge step: it may change the
+/// run (live parameters, [`Run::set_live_parameters`]) and returns false to end the discharge
+/// there (a stop request); the summary and outputs are written as for a run that ran out.
+pub fn simulate_with(
+    config: &Config,
+    options: &SimulateOptions,
     mut on_telemetry: impl FnMut(&Telemetry, &Run),
+    mut before_step: impl FnMut(&mut Run) -> bool,
 ) -> Result<Summary, SimulateError> {
     let mut progress = Progress::new(options.progress);
     let max_fill = config.fill.max_settle_time_s;
@@ -661,6 +781,13 @@ pub fn simulate(
     }
     let mut vtk_count = 0;
     while run.silo.discharge_time() < limit {
+        if !before_step(&mut run) {
+            log::info!(
+                "stopped at t = {:.3} s of discharge",
+                run.silo.discharge_time()
+            );
+            break;
+        }
         if let Some(telemetry) = run.step()? {
             on_telemetry(&telemetry, &run);
             let detail = format!(

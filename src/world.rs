@@ -340,12 +340,23 @@ impl World {
             material,
             ..
         } = &self.particles;
+        // Slices, not Vecs, in the closures: (pointer, length) pairs the optimiser can keep in
+        // registers across the loop.
+        let (position, velocity, angular_velocity, radius, mass, material) = (
+            position.as_slice(),
+            velocity.as_slice(),
+            angular_velocity.as_slice(),
+            radius.as_slice(),
+            mass.as_slice(),
+            material.as_slice(),
+        );
         let ContactSet {
             first,
             second,
             spring,
             ..
         } = &mut self.contacts;
+        let (first, second) = (first.as_slice(), second.as_slice());
         let materials = &self.materials;
         par_iter_mut!(spring)
             .zip(par_iter_mut!(self.pipeline.pair_output))
@@ -416,13 +427,13 @@ impl World {
             ..
         } = &mut self.particles;
         let (position, velocity, angular_velocity, radius, mass, material, state) = (
-            &*position,
-            &*velocity,
-            &*angular_velocity,
-            &*radius,
-            &*mass,
-            &*material,
-            &*state,
+            position.as_slice(),
+            velocity.as_slice(),
+            angular_velocity.as_slice(),
+            radius.as_slice(),
+            mass.as_slice(),
+            material.as_slice(),
+            state.as_slice(),
         );
         let ContactSet {
             first_offsets,
@@ -433,12 +444,12 @@ impl World {
             ..
         } = &mut self.contacts;
         let (first_offsets, second_offsets, second_pairs, wall_count) = (
-            &*first_offsets,
-            &*second_offsets,
-            &*second_pairs,
-            &*wall_count,
+            first_offsets.as_slice(),
+            second_offsets.as_slice(),
+            second_pairs.as_slice(),
+            wall_count.as_slice(),
         );
-        let pair_output = &self.pipeline.pair_output;
+        let pair_output = self.pipeline.pair_output.as_slice();
         let walls = &self.walls;
         let materials = &self.materials;
         par_iter_mut!(force)
@@ -558,7 +569,12 @@ impl World {
 
     fn check_health(&self) -> Result<(), StepError> {
         let limit = self.settings.max_overlap_fraction;
-        let Some(i) = self.pipeline.health.iter().position(|h| !(*h <= limit)) else {
+        let Some(i) = self
+            .pipeline
+            .health
+            .iter()
+            .position(|h| h.is_nan() || *h > limit)
+        else {
             return Ok(());
         };
         let cause = self.likely_cause();

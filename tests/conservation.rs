@@ -88,7 +88,7 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
             }
             *was = now;
         }
-        if step % 100 == 0 {
+        if step.is_multiple_of(100) {
             samples.push((world.time, energy(&world)));
         }
         assert!(step < 5_000_000, "too few collisions: {collisions_seen}");

@@ -2,9 +2,8 @@
 //! Records synthetic telemetry on every topic, then lets the real Python readers (`mcap` +
 //! `mcap-ros2-support`, `rosbags`) decode it and compare with what was published.
 //!
-//! The Python checks run when `SILO_DEM_PYTHON` names an interpreter with those packages
-//! (e.g. a venv made with `pip install mcap mcap-ros2-support rosbags numpy`); without it the
-//! Rust-side checks still run and the Python part is reported as skipped.
+//! `SILO_DEM_PYTHON` must name an interpreter with those packages (tests/run.sh makes the venv
+//! from tests/python/requirements.txt); without it the tests fail rather than skip.
 
 #[path = "common/synthetic.rs"]
 mod synthetic;
@@ -28,14 +27,17 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-fn python() -> Option<String> {
-    let py = std::env::var("SILO_DEM_PYTHON")
-        .ok()
-        .filter(|s| !s.is_empty());
-    if py.is_none() {
-        eprintln!("SILO_DEM_PYTHON not set: Python reader checks skipped");
+/// The interpreter with the readers; a missing one fails the test (a skipped real-reader check
+/// must not count as passing).
+fn python() -> String {
+    match std::env::var("SILO_DEM_PYTHON") {
+        Ok(py) if !py.is_empty() => py,
+        _ => panic!(
+            "SILO_DEM_PYTHON is not set: this test checks recordings with the real Python readers \
+             and must not pass without them. Run tests/run.sh, or make a venv with \
+             `pip install -r tests/python/requirements.txt` and set SILO_DEM_PYTHON=<venv>/bin/python"
+        ),
     }
-    py
 }
 
 fn run_python(py: &str, script: &str, args: &[&Path], extra: &[&str]) {
@@ -174,7 +176,7 @@ fn recording_is_read_back_by_the_python_readers() {
     let expected_path = dir.join("expected.json");
     expected.write(&expected_path);
 
-    let Some(py) = python() else { return };
+    let py = python();
     run_python(&py, "check_mcap.py", &[&file, &expected_path], &[]);
     run_python(&py, "check_mcap.py", &[&bag_file, &expected_path], &[]);
     run_python(
@@ -221,6 +223,6 @@ fn kill_9_keeps_every_complete_chunk() {
         "the file was finished, not killed"
     );
     assert!(sim_time_ns(1.0) == 1_000_000_000);
-    let Some(py) = python() else { return };
+    let py = python();
     run_python(&py, "check_mcap.py", &[&file, &sent], &["--truncated"]);
 }

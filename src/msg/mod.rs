@@ -26,6 +26,11 @@ pub enum MsgError {
         type_name: &'static str,
         message: String,
     },
+    #[error("cannot decode {type_name} from CDR: {message}")]
+    Decode {
+        type_name: &'static str,
+        message: String,
+    },
     #[error("point cloud: {what} has {got} entries, positions have {expected}")]
     LengthMismatch {
         what: &'static str,
@@ -110,6 +115,26 @@ pub fn encode_cdr_into<T: RosMessage>(msg: &T, buf: &mut Vec<u8>) -> Result<(), 
             message: e.to_string(),
         }
     })
+}
+
+/// Deserialises a CDR little-endian payload (with its encapsulation header) as `T`.
+pub fn decode_cdr<T: RosMessage + serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, MsgError> {
+    let error = |message: String| MsgError::Decode {
+        type_name: T::DEF.type_name,
+        message,
+    };
+    match data.get(..4) {
+        Some(header) if header == CDR_LE_HEADER => {}
+        Some(header) => {
+            return Err(error(format!(
+                "encapsulation header {header:02x?} is not CDR_LE"
+            )))
+        }
+        None => return Err(error(format!("{} bytes are no CDR payload", data.len()))),
+    }
+    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..])
+        .map(|(msg, _)| msg)
+        .map_err(|e| error(e.to_string()))
 }
 
 /// Every message definition this crate knows, silo_dem ones first.

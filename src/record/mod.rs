@@ -9,6 +9,8 @@
 //! records or `chunk_max_duration` of log (wall) time, so a kill -9 loses at most one chunk.
 
 pub mod bag;
+pub mod report;
+pub mod run;
 mod writer;
 
 use std::path::{Path, PathBuf};
@@ -21,6 +23,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use thiserror::Error;
 
 pub use bag::{Qos, QosDurability, QosHistory, QosReliability, QosTime};
+pub use run::{stop_on_signals, RunRecordOptions, RunRecorder, RunTap, DEFAULT_NODE};
 
 use crate::msg::{
     Clock, DischargeRate, Header, InsertState, MsgError, ParameterEvent, PointCloud2, RosMessage,

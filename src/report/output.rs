@@ -19,12 +19,6 @@ pub struct ParticleFrame {
     pub insert: Option<InsertShape>,
 }
 
-fn silo_outline(scene_walls: &mut dyn FnMut(&[(Real, Real)]), layout: &SiloLayout) {
-    for wall in layout.outline() {
-        scene_walls(&wall);
-    }
-}
-
 /// Two-colour layers, like the paper's flow-pattern figures.
 pub fn flow_pattern_png(
     path: &Path,
@@ -33,10 +27,8 @@ pub fn flow_pattern_png(
 ) -> std::io::Result<()> {
     let mut scene = ParticleScene::new(&frame.label);
     scene.particles(&frame.x, &frame.z, &frame.radius, &frame.layer);
-    let mut walls = Vec::new();
-    silo_outline(&mut |w| walls.push(w.to_vec()), layout);
-    for w in &walls {
-        scene.wall(w);
+    for wall in layout.outline() {
+        scene.wall(&wall);
     }
     if let Some(shape) = frame.insert {
         let polygon: Vec<(Real, Real)> = shape.vertices().iter().map(|v| (v[0], v[1])).collect();

@@ -13,7 +13,9 @@ use crate::error::{CheckpointError, ConfigError, StepError};
 use crate::materials::{MaterialTable, PairLaw};
 use crate::math::{vec3, Real, Vector3};
 use crate::particles::{flags, ParticleSet, ParticleSpec};
-use crate::walls::{ConvexProfile, ProfileSweep, Rectangle, Wall, WallGeometry, WallSet};
+use crate::walls::{
+    ConeFrustum, ConvexProfile, Cylinder, ProfileSweep, Rectangle, Wall, WallGeometry, WallSet,
+};
 use crate::world::{SolverSettings, World, WorldBuilder};
 
 /// Half the y extent of the planar walls: far beyond the slab, so no sphere meets an edge.
@@ -139,12 +141,9 @@ impl SiloGeometryCheck {
     /// Refuses a silo that cannot be built and an insert that would touch a wall, stick out of
     /// the silo or close the outlet.
     pub fn check(config: &Config) -> Result<(), ConfigError> {
-        if config.silo.geometry == SiloGeometry::Cylindrical {
-            return Err(ConfigError::Infeasible {
-                key: "silo.geometry".into(),
-                reason: "the cylindrical silo is not built yet (issue 8); allowed: planar".into(),
-            });
-        }
+        // The cylindrical silo is checked in its meridian half-plane (ρ, z): the same outline
+        // (width = bin diameter, outlet width = outlet diameter) and the same insert profile,
+        // with the side clearance measured in ρ.
         let layout = SiloLayout::new(config);
         if layout.outlet_width >= layout.width {
             return Err(ConfigError::Infeasible {
@@ -329,6 +328,8 @@ pub struct Silo {
     pub initial_count: u64,
     /// Height of the settled fill's surface.
     pub fill_top: Real,
+    /// Recirculated particles waiting for a free spot above the fill.
+    pending_reinsertion: Vec<usize>,
     rng_state: u64,
 }
 
@@ -402,6 +403,9 @@ impl Silo {
             layout.hopper_height,
             layout.height,
         );
+        if config.silo.geometry == SiloGeometry::Cylindrical {
+            return Self::build_unsettled_cylindrical(config, layout);
+        }
         let mut walls = WallSet::new();
         // Active faces point into the silo; hopper segment 0 (s1) at the outlet.
         let left_hopper = walls.add(planar_wall("left_hopper", (-o, 0.0), (-w, h), segments, 0));
@@ -457,8 +461,230 @@ impl Silo {
             initial_mass,
             initial_count,
             fill_top: 0.0,
+            pending_reinsertion: Vec::new(),
             rng_state: config.seed ^ 0x5EED,
         })
+    }
+
+    /// The cylindrical silo: a cylinder bin (rings from the junction up), a cone-frustum hopper
+    /// (rings × sectors from the outlet up), a true cone insert (the meridian triangle revolved
+    /// about the axis) and a square plug under the circular outlet. Both "left" and "right"
+    /// hopper (bin) indices name the one hopper (bin) wall.
+    fn build_unsettled_cylindrical(config: &Config, layout: SiloLayout) -> Result<Self, SiloError> {
+        let (o, w, h, top) = (
+            0.5 * layout.outlet_width,
+            0.5 * layout.width,
+            layout.hopper_height,
+            layout.height,
+        );
+        let mut walls = WallSet::new();
+        let hopper = walls.add(Wall::new(
+            "hopper",
+            WallGeometry::Cone(ConeFrustum {
+                base_centre: Vector3::zeros(),
+                axis: Vector3::z(),
+                bottom_radius: o,
+                top_radius: w,
+                height: h,
+                rings: config.pressure.segments as u16,
+                sectors: config.pressure.sectors.max(1) as u16,
+            }),
+            0,
+        ));
+        let bin = walls.add(Wall::new(
+            "bin",
+            WallGeometry::Cylinder(Cylinder {
+                base_centre: vec3(0.0, 0.0, h),
+                axis: Vector3::z(),
+                radius: w,
+                height: top - h,
+                rings: config.pressure.bin_segments as u16,
+                sectors: 1,
+            }),
+            0,
+        ));
+        // A square that covers the circular outlet with a margin (the margin lies under the
+        // hopper wall, where no sphere can reach).
+        let side = layout.outlet_width + 2.0 * config.max_diameter_m();
+        let plug = walls.add(Wall::new(
+            "plug",
+            WallGeometry::Rectangle(Rectangle::new(
+                vec3(-0.5 * side, -0.5 * side, 0.0),
+                Vector3::x(),
+                side,
+                Vector3::y(),
+                side,
+                1,
+            )),
+            0,
+        ));
+        let shape = InsertShape::from_config(config);
+        // The symmetric (x, z) triangle revolved about z is the cone: for ρ ≥ 0 its closest
+        // point always lies on the ρ ≥ 0 half, and the live kinematics move the same vertices.
+        let insert = config.insert.enabled.then(|| {
+            walls.add(Wall::new(
+                "insert",
+                WallGeometry::Profile(ConvexProfile::new(
+                    Vector3::zeros(),
+                    ProfileSweep::Revolved,
+                    shape.vertices(),
+                    0.0,
+                )),
+                0,
+            ))
+        });
+        let particles = Self::lattice_fill_3d(config, &layout, insert.map(|_| shape))?;
+        let (settings, materials) = solver_setup(config)?;
+        let world = WorldBuilder::new(settings)
+            .particles(particles)
+            .walls(walls)
+            .materials(materials)
+            .threads(config.solver.threads as usize)
+            .build()?;
+        let initial_mass = world.particles.active_mass();
+        let initial_count = world.particles.active_count() as u64;
+        Ok(Self {
+            config: config.clone(),
+            layout,
+            world,
+            left_hopper: hopper,
+            right_hopper: hopper,
+            left_bin: bin,
+            right_bin: bin,
+            plug,
+            insert,
+            insert_kinematics: InsertKinematics {
+                current: shape,
+                target: shape,
+                target_enabled: config.insert.enabled,
+                max_translation_speed: config.insert.max_translation_speed_m_per_s,
+                max_angle_rate_deg: config.insert.max_angle_rate_deg_per_s,
+            },
+            discharge: DischargeCount::default(),
+            discharge_start: None,
+            initial_mass,
+            initial_count,
+            fill_top: 0.0,
+            pending_reinsertion: Vec::new(),
+            rng_state: config.seed ^ 0x5EED,
+        })
+    }
+
+    /// Face-centred cubic lattice (square layers of spacing s, every other layer shifted by
+    /// (s/2, s/2), layers s/√2 apart: nearest neighbours exactly s apart) with random jitter,
+    /// bottom up, centred on the axis, over the free volume of the cylindrical silo. Sizes
+    /// are shuffled as in the planar fill. s leaves room for the largest diameter plus the
+    /// jitter, so the fill never overlaps.
+    fn lattice_fill_3d(
+        config: &Config,
+        layout: &SiloLayout,
+        insert: Option<InsertShape>,
+    ) -> Result<ParticleSet, SiloError> {
+        let count = config.particles.count as usize;
+        let diameters: Vec<Real> = config
+            .particles
+            .diameters_m
+            .iter()
+            .map(|d| d * config.particles.size_scale)
+            .collect();
+        let largest = diameters.iter().cloned().fold(0.0, Real::max);
+        let jitter = 0.02 * largest;
+        // Each site moves by up to √3·jitter (x, y and z independently).
+        let spacing = largest * 1.01 + 2.0 * 3f64.sqrt() * jitter;
+        let layer_height = spacing / std::f64::consts::SQRT_2;
+        let room = 0.5 * largest + 3f64.sqrt() * jitter;
+        let mut rng = config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111;
+        let insert_profile = insert.map(|s| {
+            ConvexProfile::new(Vector3::zeros(), ProfileSweep::Revolved, s.vertices(), 0.0)
+        });
+        let half = 0.5 * layout.width;
+        let mut sites = Vec::with_capacity(count);
+        let mut layer = 0usize;
+        while sites.len() < count {
+            let z = room + layer as Real * layer_height;
+            if z + room > layout.height {
+                return Err(ConfigError::Infeasible {
+                    key: "particles.count".into(),
+                    reason: format!(
+                        "{count} particles do not fit below the silo top ({} m): only {} placed",
+                        layout.height,
+                        sites.len()
+                    ),
+                }
+                .into());
+            }
+            let offset = if layer.is_multiple_of(2) {
+                0.0
+            } else {
+                0.5 * spacing
+            };
+            let columns = (half / spacing).ceil() as i64 + 1;
+            // Sites of this layer, nearest the axis first, so that a partial top layer stays
+            // centred.
+            let mut ring: Vec<(Real, Real)> = Vec::new();
+            for iy in -columns..=columns {
+                for ix in -columns..=columns {
+                    let (x, y) = (ix as Real * spacing + offset, iy as Real * spacing + offset);
+                    let rho = (x * x + y * y).sqrt();
+                    if rho > half {
+                        continue;
+                    }
+                    let clear = layout.side_clearance(rho, z) > room
+                        && insert_profile.as_ref().is_none_or(|p| {
+                            p.closest_point(&vec3(x, y, z), 1.0)
+                                .is_none_or(|hit| hit.distance > room)
+                        });
+                    if clear {
+                        ring.push((x, y));
+                    }
+                }
+            }
+            ring.sort_by(|a, b| {
+                (a.0 * a.0 + a.1 * a.1)
+                    .total_cmp(&(b.0 * b.0 + b.1 * b.1))
+                    .then(a.1.atan2(a.0).total_cmp(&b.1.atan2(b.0)))
+            });
+            for (x, y) in ring {
+                if sites.len() == count {
+                    break;
+                }
+                sites.push((x, y, z));
+            }
+            layer += 1;
+        }
+        let mut particles = ParticleSet::new();
+        for (k, (x, y, z)) in sites.into_iter().enumerate() {
+            let mut jit = || (next_random(&mut rng) - 0.5) * 2.0 * jitter;
+            let (dx, dy, dz) = (jit(), jit(), jit());
+            let velocity = vec3(
+                next_random(&mut rng) - 0.5,
+                next_random(&mut rng) - 0.5,
+                next_random(&mut rng) - 0.5,
+            ) * 0.05;
+            particles.add(ParticleSpec {
+                position: vec3(x + dx, y + dy, z + dz),
+                velocity,
+                radius: 0.5 * diameters[k % diameters.len()],
+                density: config.particles.density_kg_m3,
+                material: 0,
+                layer: 0,
+            });
+        }
+        Self::shuffle_sizes(&mut particles, &mut rng);
+        Ok(particles)
+    }
+
+    /// Swaps radii (and masses, inertias) at random: sizes mix spatially, every site keeps
+    /// room for the largest diameter.
+    fn shuffle_sizes(particles: &mut ParticleSet, rng: &mut u64) {
+        for i in (1..particles.len()).rev() {
+            let j = (next_random(rng) * (i + 1) as Real) as usize;
+            particles.radius.swap(i, j);
+            particles.mass.swap(i, j);
+            particles.inverse_mass.swap(i, j);
+            particles.moment_of_inertia.swap(i, j);
+            particles.inverse_inertia.swap(i, j);
+        }
     }
 
     /// Triangular lattice with random jitter over the free area, bottom up; sizes drawn
@@ -477,7 +703,8 @@ impl Silo {
             .collect();
         let largest = diameters.iter().cloned().fold(0.0, Real::max);
         let jitter = 0.02 * largest;
-        let spacing = largest * 1.01 + 2.0 * jitter;
+        // Each site moves by up to √2·jitter (x and z independently): keep that much room.
+        let spacing = largest * 1.01 + 2.0 * std::f64::consts::SQRT_2 * jitter;
         let row_height = spacing * 3f64.sqrt() / 2.0;
         let mut rng = config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111;
         let insert_profile = insert.map(|s| {
@@ -500,7 +727,11 @@ impl Silo {
             }
             // One global lattice (columns fixed across rows) keeps every site `spacing` apart.
             let half = 0.5 * layout.width;
-            let offset = if row % 2 == 0 { 0.0 } else { 0.5 * spacing };
+            let offset = if row.is_multiple_of(2) {
+                0.0
+            } else {
+                0.5 * spacing
+            };
             let mut x = -((half / spacing).floor() * spacing) + offset;
             while x <= half && sites.len() < count {
                 let clear = layout.side_clearance(x, z) > 0.5 * largest + jitter
@@ -724,7 +955,8 @@ impl Silo {
         kin.target_enabled = enabled;
     }
 
-    /// Removes (or re-inserts at the top) the particles that fell below the removal depth.
+    /// Removes (or queues for re-insertion at the top) the particles that fell below the
+    /// removal depth.
     fn collect_discharged(&mut self) {
         let Some(t0) = self.discharge_start else {
             return;
@@ -745,40 +977,73 @@ impl Silo {
                 self.discharge.particles,
                 self.discharge.mass,
             ));
+            self.world.deactivate(i);
             if self.config.discharge.recirculate {
-                let position = self.reinsertion_site(i);
-                self.world
-                    .reinsert(i, position, Vector3::new(0.0, 0.0, -0.1));
-            } else {
-                self.world.deactivate(i);
+                self.pending_reinsertion.push(i);
             }
+        }
+        if !self.pending_reinsertion.is_empty() {
+            self.reinsert_pending();
         }
     }
 
-    /// A free spot above the current fill surface for a recirculated particle.
-    fn reinsertion_site(&mut self, i: usize) -> Vector3 {
+    /// Puts waiting particles back in a band above the settled fill where there is room; the
+    /// others wait for the next step (never into an overlap).
+    fn reinsert_pending(&mut self) {
+        let mut waiting = std::mem::take(&mut self.pending_reinsertion);
+        waiting.retain(|&i| match self.reinsertion_site(i) {
+            Some(position) => {
+                self.world
+                    .reinsert(i, position, Vector3::new(0.0, 0.0, -0.1));
+                false
+            }
+            None => true,
+        });
+        self.pending_reinsertion = waiting;
+    }
+
+    fn reinsertion_site(&mut self, i: usize) -> Option<Vector3> {
         let p = &self.world.particles;
         let radius = p.radius[i];
-        let surface = (0..p.len())
-            .filter(|&j| j != i && p.is_active(j) && p.position[j].z > 0.0)
-            .map(|j| p.position[j].z + p.radius[j])
-            .fold(0.0, Real::max);
+        let diameter = self.config.max_diameter_m();
+        let low = (self.fill_top + diameter).min(self.layout.height - 2.0 * diameter);
+        let high = (low + 4.0 * diameter).min(self.layout.height - radius);
         let half = 0.5 * self.layout.width - 1.5 * radius;
-        for attempt in 0..200 {
+        if self.config.silo.geometry == SiloGeometry::Cylindrical {
+            for _ in 0..8 {
+                // Uniform over the disk of radius `half`.
+                let rho = half * next_random(&mut self.rng_state).sqrt();
+                let phi = std::f64::consts::TAU * next_random(&mut self.rng_state);
+                let z = low + next_random(&mut self.rng_state) * (high - low);
+                let candidate = vec3(rho * phi.cos(), rho * phi.sin(), z);
+                let free = (0..p.len()).all(|j| {
+                    !p.is_active(j)
+                        || (p.position[j] - candidate).norm() > p.radius[j] + radius + 0.1 * radius
+                });
+                if free {
+                    return Some(candidate);
+                }
+            }
+            return None;
+        }
+        for _ in 0..8 {
             let x = (next_random(&mut self.rng_state) * 2.0 - 1.0) * half;
-            let z = (surface + 2.0 * radius + attempt as Real * 0.25 * radius)
-                .min(self.layout.height - radius);
+            let z = low + next_random(&mut self.rng_state) * (high - low);
             let candidate = vec3(x, 0.0, z);
             let free = (0..p.len()).all(|j| {
-                j == i
-                    || !p.is_active(j)
+                !p.is_active(j)
                     || (p.position[j] - candidate).norm() > p.radius[j] + radius + 0.1 * radius
             });
             if free {
-                return candidate;
+                return Some(candidate);
             }
         }
-        vec3(0.0, 0.0, self.layout.height - radius)
+        None
+    }
+
+    /// Particles waiting to be recirculated.
+    pub fn pending_reinsertions(&self) -> usize {
+        self.pending_reinsertion.len()
     }
 
     /// Mean normal force per segment of (left, right) walls since the last call, lowest segment

@@ -6,7 +6,7 @@ usage: check_rosbags.py FILE.mcap BAG_DIR [EXPECTED.json]
 Both the single .mcap file and the rosbag2 directory (metadata.yaml beside the .mcap) are opened
 with rosbags' AnyReader; every message is read and deserialised. The counts per topic must be
 the same in both, non-zero, agree with the bag's metadata.yaml, and (if EXPECTED.json is given,
-same format as for check_mcap.py) equal the expected counts. Exits non-zero on failure.
+same format as for check_mcap.py, or {"counts": {topic: n}}) equal the expected counts. Exits non-zero on failure.
 """
 import json
 import sys
@@ -50,7 +50,11 @@ def main(argv):
         errors.append("a topic without messages")
     if len(argv) > 3:
         with open(argv[3]) as f:
-            expected = {t: len(v["messages"]) for t, v in json.load(f)["topics"].items()}
+            data = json.load(f)
+        if "counts" in data:
+            expected = data["counts"]
+        else:
+            expected = {t: len(v["messages"]) for t, v in data["topics"].items()}
         if expected != from_file:
             errors.append(f"expected counts {expected}")
     for e in errors:

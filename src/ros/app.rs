@@ -1,0 +1,388 @@
+//! `silo-dem node`: configuration, recorder, node and solver wired together, until
+//! SIGINT/SIGTERM, SetSimulationState(STATE_QUITTING), or a solver error.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use log::{error, info, warn};
+use thiserror::Error;
+
+use crate::config::{Config, ParameterValue};
+use crate::error::ConfigError;
+use crate::msg::ParameterEvent;
+use crate::ros::node::{
+    command_channel, telemetry_channel, PublishTap, RosNode, RosNodeError, RosNodeOptions,
+    ServiceMappingChoice,
+};
+use crate::ros::ros_args::{RosArgs, RosArgsError};
+use crate::ros::solver::{self, SolverError, SolverOptions, SolverReport};
+use crate::snapshot::{Command, Telemetry};
+
+#[derive(Debug, Error)]
+pub enum NodeRunError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("--set {assignment}: {source}")]
+    Set {
+        assignment: String,
+        source: ConfigError,
+    },
+    #[error(transparent)]
+    RosArgs(#[from] RosArgsError),
+    #[error(
+        "unexpected argument(s) after --ros-args … --: {0:?} (put node options before --ros-args)"
+    )]
+    ExtraArguments(Vec<String>),
+    #[error(transparent)]
+    Node(#[from] RosNodeError),
+    #[cfg(feature = "record")]
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    #[error("cannot install the signal handlers: {0}")]
+    Signals(std::io::Error),
+    #[error("cannot start the solver thread: {0}")]
+    Thread(std::io::Error),
+    #[error("the solver thread panicked")]
+    SolverPanicked,
+    #[error("--record/--record-bag need the `record` feature")]
+    NoRecordFeature,
+}
+
+/// The command line of `silo-dem node`.
+#[derive(Clone, Debug, Default)]
+pub struct NodeArgs {
+    /// YAML configuration file (keys not given keep the paper's defaults).
+    pub config: Option<PathBuf>,
+    /// `--set key=value`, in order.
+    pub set: Vec<String>,
+    pub lock_parameters: bool,
+    pub service_mapping: ServiceMappingChoice,
+    /// MCAP file to record every published message into.
+    pub record: Option<PathBuf>,
+    /// rosbag2 directory (MCAP storage) to record into.
+    pub record_bag: Option<PathBuf>,
+    /// What followed `--ros-args` (up to an optional `--`).
+    pub ros_args: Vec<String>,
+}
+
+/// How a node run ended.
+#[derive(Clone, Debug)]
+pub struct NodeRunSummary {
+    pub solver: SolverReport,
+    pub published: u64,
+    pub dropped_telemetry: u64,
+    pub stopped_by: &'static str,
+}
+
+/// The node's configuration: the paper's defaults with `discharge.recirculate: true` (the node
+/// runs until stopped), then the file, `--set`, the ROS parameters and `--lock-parameters`.
+/// A file, `--set` or ROS parameter that names `discharge.recirculate` wins over that default.
+pub fn node_config(args: &NodeArgs) -> Result<Config, NodeRunError> {
+    let mut config = Config::paper();
+    config.discharge.recirculate = true;
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let parse = |message: String| ConfigError::Parse {
+            what: path.display().to_string(),
+            message,
+        };
+        let yaml: serde_yaml::Value =
+            serde_yaml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        if !yaml.is_null() {
+            let json = serde_json::to_value(yaml).map_err(|e| parse(e.to_string()))?;
+            config.merge_json(&json)?;
+        }
+    }
+    for assignment in &args.set {
+        config
+            .apply_override(assignment)
+            .map_err(|source| NodeRunError::Set {
+                assignment: assignment.clone(),
+                source,
+            })?;
+    }
+    config.validate()?;
+    if args.lock_parameters {
+        config.set_parameter("lock_parameters", &ParameterValue::Bool(true))?;
+    }
+    Ok(config)
+}
+
+/// Sends a copy of every published message to the recorders; never blocks (a lagging
+/// recorder drops and counts).
+#[cfg(feature = "record")]
+struct RecordTap(Vec<crate::record::RecordSender>);
+
+#[cfg(feature = "record")]
+impl PublishTap for RecordTap {
+    fn telemetry(&self, t: &Telemetry) {
+        let now = crate::record::wall_time_ns();
+        for r in &self.0 {
+            r.send_telemetry(t, now);
+            r.send_clock(t.sim_time_s, now);
+        }
+    }
+
+    fn parameter_event(&self, event: &ParameterEvent) {
+        let now = crate::record::wall_time_ns();
+        for r in &self.0 {
+            r.send_parameter_event(event.clone(), now);
+        }
+    }
+}
+
+#[cfg(feature = "record")]
+type Recorders = Vec<crate::record::RecorderHandle>;
+#[cfg(not(feature = "record"))]
+type Recorders = Vec<()>;
+
+#[cfg(feature = "record")]
+fn start_recorders(
+    args: &NodeArgs,
+    fqn: &str,
+) -> Result<(Recorders, Option<Box<dyn PublishTap>>), NodeRunError> {
+    use crate::record::{QosReliability, RecordOptions, Recorder, Topic};
+    let options = || {
+        let mut o = RecordOptions::for_node(fqn);
+        // The offered QoS of this node's /clock publisher (reliable, so reliable and
+        // best-effort subscribers both match).
+        for t in o.topics.iter_mut().filter(|t| t.topic == Topic::Clock) {
+            t.qos = crate::record::Qos::keep_last(1, QosReliability::Reliable);
+        }
+        o
+    };
+    let mut handles = Vec::new();
+    if let Some(path) = &args.record {
+        handles.push(Recorder::start(path, options())?);
+        info!("recording into {}", path.display());
+    }
+    if let Some(dir) = &args.record_bag {
+        let handle = Recorder::start_bag(dir, options())?;
+        info!(
+            "recording the bag {} ({})",
+            dir.display(),
+            handle.path().display()
+        );
+        handles.push(handle);
+    }
+    let tap = (!handles.is_empty()).then(|| {
+        Box::new(RecordTap(handles.iter().map(|h| h.sender()).collect())) as Box<dyn PublishTap>
+    });
+    Ok((handles, tap))
+}
+
+#[cfg(not(feature = "record"))]
+fn start_recorders(
+    args: &NodeArgs,
+    _fqn: &str,
+) -> Result<(Recorders, Option<Box<dyn PublishTap>>), NodeRunError> {
+    if args.record.is_some() || args.record_bag.is_some() {
+        return Err(NodeRunError::NoRecordFeature);
+    }
+    Ok((Vec::new(), None))
+}
+
+#[cfg(feature = "record")]
+fn finish_recorders(recorders: Recorders) -> Result<(), NodeRunError> {
+    let mut first_error = None;
+    for r in recorders {
+        let path = r.path().display().to_string();
+        match r.finish() {
+            Ok(s) => info!(
+                "recording {path} closed: {} messages in {} chunks, {} dropped",
+                s.messages.iter().map(|m| m.1).sum::<u64>(),
+                s.chunks,
+                s.dropped
+            ),
+            Err(e) => {
+                error!("{e}");
+                first_error.get_or_insert(NodeRunError::from(e));
+            }
+        }
+    }
+    first_error.map_or(Ok(()), Err)
+}
+
+#[cfg(not(feature = "record"))]
+fn finish_recorders(_recorders: Recorders) -> Result<(), NodeRunError> {
+    Ok(())
+}
+
+/// Runs `silo-dem node` until it is stopped.
+pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
+    let mut argv = vec!["--ros-args".to_string()];
+    argv.extend(args.ros_args.iter().cloned());
+    let (rest, ros) = RosArgs::split(&argv)?;
+    if !rest.is_empty() {
+        return Err(NodeRunError::ExtraArguments(rest));
+    }
+    if !ros.log_levels.is_empty() {
+        info!(
+            "--log-level {:?}: ignored, set RUST_LOG instead",
+            ros.log_levels
+        );
+    }
+    let mut config = node_config(args)?;
+    let node_parameters = ros.apply(&mut config)?;
+    let mut options = RosNodeOptions::from_ros_args(&ros, &node_parameters);
+    options.service_mapping = args.service_mapping;
+    let fqn = options.fully_qualified_name();
+
+    // Signals first: a SIGINT during start-up still stops cleanly. A second one terminates
+    // at once (exit code 130 / 143) in case the clean stop hangs.
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 128 + signal, stop.clone())
+            .map_err(NodeRunError::Signals)?;
+        signal_hook::flag::register(signal, stop.clone()).map_err(NodeRunError::Signals)?;
+    }
+
+    let (recorders, tap) = start_recorders(args, &fqn)?;
+    let (telemetry_tx, telemetry_rx) = telemetry_channel(8);
+    let (command_tx, command_rx) = command_channel(64);
+    let node = RosNode::start(
+        config.clone(),
+        options.clone(),
+        telemetry_rx,
+        command_tx.clone(),
+        tap,
+    )?;
+    info!(
+        "ROS 2 node {fqn} up; publish rate {} Hz (simulation time), real-time factor {}",
+        config.publish_rate_hz, config.real_time_factor
+    );
+    let solver_options = SolverOptions {
+        shm_service: shm_service(&options.node_name),
+    };
+    let solver = solver::spawn(config, solver_options, telemetry_tx, command_rx)
+        .map_err(NodeRunError::Thread)?;
+
+    let stopped_by = loop {
+        if stop.load(Ordering::Relaxed) {
+            break "signal";
+        }
+        if node.status().quit_requested() {
+            break "SetSimulationState(STATE_QUITTING)";
+        }
+        if solver.is_finished() {
+            break "the solver";
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    info!("stopping ({stopped_by})");
+    // The queue may be full: make room rather than wait (the run is ending anyway).
+    let _ = command_tx.force_send(Command::Stop);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !solver.is_finished() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let solver_result = if solver.is_finished() {
+        Some(solver.join().map_err(|_| NodeRunError::SolverPanicked))
+    } else {
+        // Still filling (Run::start cannot be interrupted): leave it to the process exit.
+        warn!("the solver did not stop within 10 s (still filling?); leaving it");
+        None
+    };
+    let published = node.status().published();
+    let dropped_telemetry = node.status().dropped_telemetry();
+    node.stop();
+    let recorded = finish_recorders(recorders);
+    info!(
+        "node {fqn} stopped: {published} telemetry samples published, {dropped_telemetry} dropped"
+    );
+    let report = match solver_result {
+        Some(joined) => joined??,
+        None => SolverReport::default(),
+    };
+    recorded?;
+    Ok(NodeRunSummary {
+        solver: report,
+        published,
+        dropped_telemetry,
+        stopped_by,
+    })
+}
+
+#[cfg(feature = "shm")]
+fn shm_service(node_name: &str) -> Option<String> {
+    Some(crate::shm::particles_service_name(node_name))
+}
+
+#[cfg(not(feature = "shm"))]
+fn shm_service(_node_name: &str) -> Option<String> {
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ros(args: &[&str]) -> RosArgs {
+        let mut argv = vec!["--ros-args".to_string()];
+        argv.extend(args.iter().map(|s| s.to_string()));
+        RosArgs::split(&argv).unwrap().1
+    }
+
+    #[test]
+    fn node_mode_recirculates_unless_told_otherwise() {
+        let args = NodeArgs::default();
+        assert!(node_config(&args).unwrap().discharge.recirculate);
+        let args = NodeArgs {
+            set: vec!["discharge.recirculate=false".into()],
+            ..Default::default()
+        };
+        assert!(!node_config(&args).unwrap().discharge.recirculate);
+        let dir = std::env::temp_dir().join(format!("silo-dem-node-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("c.yaml");
+        std::fs::write(
+            &file,
+            "discharge:\n  recirculate: false\nparticles:\n  count: 900\n",
+        )
+        .unwrap();
+        let args = NodeArgs {
+            config: Some(file.clone()),
+            ..Default::default()
+        };
+        let c = node_config(&args).unwrap();
+        assert!(!c.discharge.recirculate);
+        assert_eq!(c.particles.count, 900);
+        std::fs::write(&file, "particles:\n  count: 900\n").unwrap();
+        let args = NodeArgs {
+            config: Some(file),
+            lock_parameters: true,
+            ..Default::default()
+        };
+        let c = node_config(&args).unwrap();
+        assert!(c.discharge.recirculate && c.lock_parameters);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    /// launch_config/params.yaml is the paper's configuration (recirculating, as node mode).
+    #[test]
+    fn launch_params_file_is_the_paper_default() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/launch_config/params.yaml");
+        let r = ros(&["--params-file", file]);
+        let mut c = Config::paper();
+        let node = r.apply(&mut c).unwrap();
+        assert!(!node.use_sim_time);
+        let mut expected = Config::paper();
+        expected.discharge.recirculate = true;
+        assert_eq!(c, expected);
+    }
+
+    #[test]
+    fn ros_parameters_override_the_default() {
+        let r = ros(&["-p", "discharge.recirculate:=false"]);
+        let mut c = node_config(&NodeArgs::default()).unwrap();
+        r.apply(&mut c).unwrap();
+        assert!(!c.discharge.recirculate);
+    }
+}

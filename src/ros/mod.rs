@@ -1,0 +1,58 @@
+//! The ROS 2 node (`silo-dem node`), on ros2-client/RustDDS: no ROS installation needed.
+//!
+//! # Threads and channels
+//! The solver runs on its own thread and never waits for the middleware:
+//! * solver → node: [`TelemetrySender::send`] never blocks; when the bounded queue is full the
+//!   *oldest* sample is dropped and counted ([`NodeStatus::dropped_telemetry`], also published on
+//!   `/diagnostics`). The node publishes only the newest of what is queued.
+//! * node → solver: [`Command`](crate::snapshot::Command)s on a bounded queue the solver drains
+//!   between steps with `try_recv`. The node never blocks on it either: when it is full, the
+//!   request is refused ("solver command queue full") and nothing changes.
+//!
+//! # Solver contract
+//! * `Command::SetParameters` carries changes already validated against the whole configuration
+//!   (never `paused` or `use_sim_time`: pausing is always `Command::Pause`).
+//! * After processing `Pause(true)`, and when a `Step { duration_s }` has advanced by
+//!   `duration_s` (rounded to whole time steps), the solver pauses and sends one `Telemetry` for
+//!   that instant: StepSimulation is answered when it arrives, and `/clock` then shows the
+//!   exact end of the step.
+//! * `Reset` goes back to t = 0 keeping the pause state; `Stop` ends the run.
+//!
+//! # Pieces
+//! * [`app`]: `silo-dem node` — configuration (node mode defaults to `discharge.recirculate:
+//!   true`), `--ros-args`, the MCAP recorder(s), signals (SIGINT/SIGTERM stop cleanly: solver
+//!   stopped, node stopped, recordings finished with their summary; a second signal exits at once).
+//! * [`solver`]: the real solver thread ([`solver::Solver`]): fill, steps, telemetry at the
+//!   publish instants, pacing, iceoryx2 particle frames (`shm.*`).
+//! * [`node`]: DDS entities and the event loop; a [`PublishTap`] gets a copy of every published
+//!   message (the recorder).
+//! * [`params`], [`sim_control`], [`ros_args`]: parameter services, co-simulation state machine
+//!   and ROS argument parsing, without middleware (unit-tested directly).
+//!
+//! # Names, topics and QoS
+//! Node `silo_dem` in `/` unless remapped (`-r __node:=`, `-r __ns:=`). All header stamps are
+//! simulation time. QoS (all volatile: late joiners get the next sample, not old ones):
+//! * `~/wall_pressure`, `~/discharge_rate`, `~/insert`: reliable, keep last 10 — rclcpp's
+//!   default profile, so every default subscriber (reliable or best-effort) matches.
+//! * `/clock`: reliable, keep last 1 — matches both rclcpp's `ClockQoS` (best effort) and
+//!   reliable subscribers; only the newest time matters.
+//! * `/parameter_events`: reliable, keep last 1000 (rclcpp's `ParameterEventsQoS`).
+//! * `/diagnostics`: reliable, keep last 10; once per wall second while telemetry flows.
+//! * services (`~/get_parameters` …, `~/step_simulation` …): reliable, keep last 10 (rclcpp's
+//!   services default). Mapping `Enhanced` (Fast DDS and most peers) or `Cyclone`
+//!   (peers on rmw_cyclonedds), selected with [`ServiceMappingChoice`].
+
+pub mod app;
+pub mod interfaces;
+pub mod node;
+pub mod params;
+pub mod ros_args;
+pub mod sim_control;
+pub mod solver;
+
+pub use node::{
+    command_channel, telemetry_channel, CommandReceiver, CommandSender, NodeStatus, PublishTap,
+    RosNode, RosNodeError, RosNodeOptions, ServiceMappingChoice, TelemetryReceiver,
+    TelemetrySender,
+};
+pub use ros_args::{RosArgs, RosArgsError};

@@ -1,0 +1,1044 @@
+//! The node itself: DDS entities, the event loop, and the channels to the solver thread.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use futures::{pin_mut, select, FutureExt, StreamExt};
+use log::{debug, info, warn};
+use ros2_client::rosout::RosoutRaw;
+use ros2_client::{
+    qos::{Durability, History, WhenFull},
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile, RmwRequestId, Server, ServiceMapping, ServiceTypeName,
+};
+use thiserror::Error;
+
+use crate::config::{Config, ParameterValue};
+use crate::msg::{
+    self, Clock, DischargeRate, Header, InsertState, ParameterEvent, Time, WallPressure,
+};
+use crate::ros::interfaces::*;
+use crate::ros::params::{ParameterStore, Prepared};
+use crate::ros::ros_args::{
+    fully_qualified, NodeParameters, RosArgs, DEFAULT_NAMESPACE, DEFAULT_NODE_NAME,
+};
+use crate::ros::sim_control::{Effects, SimControl};
+use crate::snapshot::{Command, Telemetry};
+
+#[derive(Debug, Error)]
+pub enum RosNodeError {
+    #[error("ROS_DOMAIN_ID='{value}' is not a domain id (0..=232)")]
+    DomainId { value: String },
+    #[error("invalid ROS name '{name}': {message}")]
+    Name { name: String, message: String },
+    #[error("cannot create {what}: {message}")]
+    Create { what: String, message: String },
+    #[error("the node thread ended before it was ready")]
+    ThreadDied,
+    #[error("unknown service mapping '{0}' (expected enhanced or cyclone)")]
+    ServiceMapping(String),
+}
+
+fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> RosNodeError {
+    let what = what.into();
+    move |e| RosNodeError::Create {
+        what,
+        message: format!("{e:?}"),
+    }
+}
+
+/// The RPC-over-DDS mapping of the services. `Basic` is left out on purpose: ros2-client's
+/// implementation of it does not interoperate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ServiceMappingChoice {
+    /// Fast DDS (the ROS 2 default rmw) and the RPC-over-DDS spec.
+    #[default]
+    Enhanced,
+    /// rmw_cyclonedds.
+    Cyclone,
+}
+
+impl std::str::FromStr for ServiceMappingChoice {
+    type Err = RosNodeError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "enhanced" => Ok(Self::Enhanced),
+            "cyclone" | "cyclonedds" => Ok(Self::Cyclone),
+            _ => Err(RosNodeError::ServiceMapping(s.to_string())),
+        }
+    }
+}
+
+impl From<ServiceMappingChoice> for ServiceMapping {
+    fn from(c: ServiceMappingChoice) -> Self {
+        match c {
+            ServiceMappingChoice::Enhanced => ServiceMapping::Enhanced,
+            ServiceMappingChoice::Cyclone => ServiceMapping::Cyclone,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RosNodeOptions {
+    pub node_name: String,
+    pub namespace: String,
+    /// Topic and service remaps (`from`, `to`), as given with `-r`.
+    pub remaps: Vec<(String, String)>,
+    pub service_mapping: ServiceMappingChoice,
+    pub use_sim_time: bool,
+    pub enable_rosout: bool,
+    /// `None`: `ROS_DOMAIN_ID` from the environment, else 0.
+    pub domain_id: Option<u16>,
+}
+
+impl Default for RosNodeOptions {
+    fn default() -> Self {
+        RosNodeOptions {
+            node_name: DEFAULT_NODE_NAME.into(),
+            namespace: DEFAULT_NAMESPACE.into(),
+            remaps: Vec::new(),
+            service_mapping: ServiceMappingChoice::Enhanced,
+            use_sim_time: false,
+            enable_rosout: true,
+            domain_id: None,
+        }
+    }
+}
+
+impl RosNodeOptions {
+    pub fn from_ros_args(args: &RosArgs, node: &NodeParameters) -> Self {
+        RosNodeOptions {
+            node_name: args.node_name().into(),
+            namespace: args.namespace().into(),
+            remaps: args.remaps_for(args.node_name()),
+            use_sim_time: node.use_sim_time,
+            enable_rosout: args.enable_rosout.unwrap_or(true),
+            ..Default::default()
+        }
+    }
+
+    pub fn fully_qualified_name(&self) -> String {
+        fully_qualified(&self.namespace, &self.node_name)
+    }
+
+    fn domain(&self) -> Result<u16, RosNodeError> {
+        if let Some(d) = self.domain_id {
+            return Ok(d);
+        }
+        match std::env::var("ROS_DOMAIN_ID") {
+            Ok(v) if v.trim().is_empty() => Ok(0),
+            Ok(v) => v
+                .trim()
+                .parse::<u16>()
+                .ok()
+                .filter(|d| *d <= 232)
+                .ok_or(RosNodeError::DomainId { value: v }),
+            Err(_) => Ok(0),
+        }
+    }
+
+    /// rcl name expansion (`~/x`, `x`, `/x`) followed by the first matching remap.
+    pub fn resolve(&self, name: &str) -> String {
+        let fqn = self.fully_qualified_name();
+        let expand = |n: &str| -> String {
+            if let Some(rest) = n.strip_prefix("~/") {
+                format!("{fqn}/{rest}")
+            } else if n == "~" {
+                fqn.clone()
+            } else if n.starts_with('/') {
+                n.to_string()
+            } else if self.namespace == "/" {
+                format!("/{n}")
+            } else {
+                format!("{}/{n}", self.namespace)
+            }
+        };
+        let resolved = expand(name);
+        for (from, to) in &self.remaps {
+            if expand(from) == resolved {
+                return expand(to);
+            }
+        }
+        resolved
+    }
+
+    fn name(&self, name: &str) -> Result<Name, RosNodeError> {
+        let resolved = self.resolve(name);
+        Name::parse(&resolved).map_err(|e| RosNodeError::Name {
+            name: resolved,
+            message: format!("{e:?}"),
+        })
+    }
+}
+
+// ---------------------------------------------------------------- channels
+
+/// Solver side of the telemetry queue.
+#[derive(Clone)]
+pub struct TelemetrySender {
+    tx: async_channel::Sender<Telemetry>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl TelemetrySender {
+    /// Never blocks: a full queue loses its oldest sample (counted). Returns false once the
+    /// node has gone away.
+    pub fn send(&self, telemetry: Telemetry) -> bool {
+        match self.tx.force_send(telemetry) {
+            Ok(None) => true,
+            Ok(Some(_old)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// Node side of the telemetry queue.
+pub struct TelemetryReceiver {
+    rx: async_channel::Receiver<Telemetry>,
+    dropped: Arc<AtomicU64>,
+}
+
+/// Node → solver. The solver drains it with `try_recv` (or `recv_blocking` while paused).
+pub type CommandSender = async_channel::Sender<Command>;
+pub type CommandReceiver = async_channel::Receiver<Command>;
+
+pub fn telemetry_channel(capacity: usize) -> (TelemetrySender, TelemetryReceiver) {
+    let (tx, rx) = async_channel::bounded(capacity.max(1));
+    let dropped = Arc::new(AtomicU64::new(0));
+    (
+        TelemetrySender {
+            tx,
+            dropped: dropped.clone(),
+        },
+        TelemetryReceiver { rx, dropped },
+    )
+}
+
+pub fn command_channel(capacity: usize) -> (CommandSender, CommandReceiver) {
+    async_channel::bounded(capacity.max(SimControl::<()>::MAX_COMMANDS))
+}
+
+/// Gets a copy of every message the node publishes (wall_pressure, discharge_rate, insert,
+/// /clock, /parameter_events), e.g. for recording. Called on the node thread right after each
+/// publication: it must not block.
+pub trait PublishTap: Send {
+    /// One telemetry sample was published (the three topics and /clock).
+    fn telemetry(&self, telemetry: &Telemetry);
+    /// A /parameter_events message was published.
+    fn parameter_event(&self, event: &ParameterEvent);
+}
+
+/// Counters the node keeps, readable from any thread.
+#[derive(Debug)]
+pub struct NodeStatus {
+    /// Samples lost because the node lagged (oldest dropped at the queue, or skipped when the
+    /// node found several queued and published only the newest).
+    dropped: Arc<AtomicU64>,
+    skipped: AtomicU64,
+    published: AtomicU64,
+    quit_requested: AtomicBool,
+}
+
+impl NodeStatus {
+    pub fn dropped_telemetry(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed) + self.skipped.load(Ordering::Relaxed)
+    }
+
+    pub fn published(&self) -> u64 {
+        self.published.load(Ordering::Relaxed)
+    }
+
+    /// SetSimulationState(STATE_QUITTING) was called: the caller should shut down.
+    pub fn quit_requested(&self) -> bool {
+        self.quit_requested.load(Ordering::Relaxed)
+    }
+}
+
+// ---------------------------------------------------------------- the node
+
+/// A running node. Dropping it stops the node thread (not the solver).
+pub struct RosNode {
+    stop: async_channel::Sender<()>,
+    thread: Option<JoinHandle<()>>,
+    status: Arc<NodeStatus>,
+    fully_qualified_name: String,
+}
+
+impl RosNode {
+    /// Creates every DDS entity on the node's own thread and returns once they exist (or
+    /// with the reason they could not be made).
+    pub fn start(
+        config: Config,
+        options: RosNodeOptions,
+        telemetry: TelemetryReceiver,
+        commands: CommandSender,
+        tap: Option<Box<dyn PublishTap>>,
+    ) -> Result<RosNode, RosNodeError> {
+        let status = Arc::new(NodeStatus {
+            dropped: telemetry.dropped.clone(),
+            skipped: AtomicU64::new(0),
+            published: AtomicU64::new(0),
+            quit_requested: AtomicBool::new(false),
+        });
+        let (stop_tx, stop_rx) = async_channel::bounded(1);
+        let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
+        let fully_qualified_name = options.fully_qualified_name();
+        let thread_status = status.clone();
+        let thread = std::thread::Builder::new()
+            .name("ros-node".into())
+            .spawn(move || {
+                let built = Entities::create(&options, &config);
+                match built {
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                    }
+                    Ok(entities) => {
+                        let _ = ready_tx.send(Ok(()));
+                        let core = Core::new(
+                            config,
+                            &options,
+                            entities.publishers,
+                            commands,
+                            thread_status,
+                            tap,
+                        );
+                        futures::executor::block_on(run(
+                            core,
+                            entities.servers,
+                            entities.node,
+                            telemetry,
+                            stop_rx,
+                        ));
+                    }
+                }
+            })
+            .map_err(|e| RosNodeError::Create {
+                what: "node thread".into(),
+                message: e.to_string(),
+            })?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(RosNode {
+                stop: stop_tx,
+                thread: Some(thread),
+                status,
+                fully_qualified_name,
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(e)
+            }
+            Err(_) => Err(RosNodeError::ThreadDied),
+        }
+    }
+
+    pub fn status(&self) -> &NodeStatus {
+        &self.status
+    }
+
+    pub fn fully_qualified_name(&self) -> &str {
+        &self.fully_qualified_name
+    }
+
+    /// Stops the node thread and waits for it.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        let _ = self.stop.try_send(());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for RosNode {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+struct Publishers {
+    wall_pressure: Publisher<WallPressure>,
+    discharge_rate: Publisher<DischargeRate>,
+    insert: Publisher<InsertState>,
+    clock: Publisher<Clock>,
+    parameter_events: Publisher<ParameterEvent>,
+    diagnostics: Publisher<DiagnosticArray>,
+}
+
+struct Servers {
+    list: Server<ListParametersRequest, ListParametersResponse>,
+    get: Server<GetParametersRequest, GetParametersResponse>,
+    get_types: Server<GetParameterTypesRequest, GetParameterTypesResponse>,
+    set: Server<SetParametersRequest, SetParametersResponse>,
+    set_atomically: Server<SetParametersAtomicallyRequest, SetParametersAtomicallyResponse>,
+    describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
+    step: Server<StepSimulationRequest, StepSimulationResponse>,
+    get_state: Server<EmptyRequest, GetSimulationStateResponse>,
+    set_state: Server<SetSimulationStateRequest, SetSimulationStateResponse>,
+    reset: Server<ResetSimulationRequest, ResetSimulationResponse>,
+    features: Server<EmptyRequest, GetSimulatorFeaturesResponse>,
+}
+
+struct Entities {
+    node: Node,
+    publishers: Publishers,
+    servers: Servers,
+}
+
+fn qos(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+impl Entities {
+    fn create(o: &RosNodeOptions, _config: &Config) -> Result<Entities, RosNodeError> {
+        let domain = o.domain()?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(create_err("DDS participant"))?;
+        let node_name =
+            NodeName::new(&o.namespace, &o.node_name).map_err(|e| RosNodeError::Name {
+                name: o.fully_qualified_name(),
+                message: format!("{e:?}"),
+            })?;
+        // The crate's own parameter services answer without descriptors and with a fixed
+        // mapping; ours replace them.
+        let mut node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(o.enable_rosout)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| RosNodeError::Create {
+                what: "node".into(),
+                message: format!("{e:?}"),
+            })?;
+
+        macro_rules! publisher {
+            ($name:expr, $pkg:expr, $ty:expr, $qos:expr) => {{
+                let topic = node
+                    .create_topic(&o.name($name)?, MessageTypeName::new($pkg, $ty), &$qos)
+                    .map_err(create_err(format!("topic {}", $name)))?;
+                node.create_publisher(&topic, None)
+                    .map_err(create_err(format!("publisher {}", $name)))?
+            }};
+        }
+        let parameter_events = {
+            let topic = context.get_parameter_events_topic();
+            node.create_publisher(&topic, None)
+                .map_err(create_err("publisher /parameter_events"))?
+        };
+        let publishers = Publishers {
+            wall_pressure: publisher!("~/wall_pressure", "silo_dem", "WallPressure", qos(10)),
+            discharge_rate: publisher!("~/discharge_rate", "silo_dem", "DischargeRate", qos(10)),
+            insert: publisher!("~/insert", "silo_dem", "InsertState", qos(10)),
+            clock: publisher!("/clock", "rosgraph_msgs", "Clock", qos(1)),
+            diagnostics: publisher!(
+                "/diagnostics",
+                "diagnostic_msgs",
+                "DiagnosticArray",
+                qos(10)
+            ),
+            parameter_events,
+        };
+
+        let mapping: ServiceMapping = o.service_mapping.into();
+        macro_rules! server {
+            ($name:expr, $pkg:expr, $ty:expr) => {{
+                node.create_server(
+                    mapping,
+                    &o.name($name)?,
+                    &ServiceTypeName::new($pkg, $ty),
+                    qos(10),
+                    qos(10),
+                )
+                .map_err(create_err(format!("service {}", $name)))?
+            }};
+        }
+        let servers = Servers {
+            list: server!("~/list_parameters", "rcl_interfaces", "ListParameters"),
+            get: server!("~/get_parameters", "rcl_interfaces", "GetParameters"),
+            get_types: server!(
+                "~/get_parameter_types",
+                "rcl_interfaces",
+                "GetParameterTypes"
+            ),
+            set: server!("~/set_parameters", "rcl_interfaces", "SetParameters"),
+            set_atomically: server!(
+                "~/set_parameters_atomically",
+                "rcl_interfaces",
+                "SetParametersAtomically"
+            ),
+            describe: server!(
+                "~/describe_parameters",
+                "rcl_interfaces",
+                "DescribeParameters"
+            ),
+            step: server!(
+                "~/step_simulation",
+                "simulation_interfaces",
+                "StepSimulation"
+            ),
+            get_state: server!(
+                "~/get_simulation_state",
+                "simulation_interfaces",
+                "GetSimulationState"
+            ),
+            set_state: server!(
+                "~/set_simulation_state",
+                "simulation_interfaces",
+                "SetSimulationState"
+            ),
+            reset: server!(
+                "~/reset_simulation",
+                "simulation_interfaces",
+                "ResetSimulation"
+            ),
+            features: server!(
+                "~/get_simulator_features",
+                "simulation_interfaces",
+                "GetSimulatorFeatures"
+            ),
+        };
+        info!(
+            "ROS 2 node {} on domain {domain}, service mapping {:?}",
+            o.fully_qualified_name(),
+            o.service_mapping
+        );
+        Ok(Entities {
+            node,
+            publishers,
+            servers,
+        })
+    }
+}
+
+fn wall_now() -> Time {
+    let ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    Time::from_nanos(ns)
+}
+
+/// Everything the event loop changes; the servers live outside it because their request
+/// streams borrow them for the whole loop.
+struct Core {
+    fqn: String,
+    store: ParameterStore,
+    sim: SimControl<RmwRequestId>,
+    pubs: Publishers,
+    commands: CommandSender,
+    status: Arc<NodeStatus>,
+    last_diagnostics: Instant,
+    dropped_at_last_diagnostics: u64,
+    tap: Option<Box<dyn PublishTap>>,
+}
+
+impl Core {
+    fn new(
+        config: Config,
+        o: &RosNodeOptions,
+        pubs: Publishers,
+        commands: CommandSender,
+        status: Arc<NodeStatus>,
+        tap: Option<Box<dyn PublishTap>>,
+    ) -> Self {
+        let sim = SimControl::new(config.paused, config.time_step_s);
+        let core = Core {
+            fqn: o.fully_qualified_name(),
+            store: ParameterStore::new(config, o.use_sim_time),
+            sim,
+            pubs,
+            commands,
+            status,
+            last_diagnostics: Instant::now(),
+            dropped_at_last_diagnostics: 0,
+            tap,
+        };
+        // rclcpp announces every declared parameter as new at start-up.
+        let event = ParameterEvent {
+            stamp: core.stamp(),
+            node: core.fqn.clone(),
+            new_parameters: core
+                .store
+                .all()
+                .iter()
+                .map(|(k, v)| msg::Parameter {
+                    name: k.clone(),
+                    value: v.into(),
+                })
+                .collect(),
+            ..Default::default()
+        };
+        core.publish_parameter_event(event);
+        core
+    }
+
+    /// Stamp of the node's own messages: simulation time under use_sim_time, else wall time.
+    fn stamp(&self) -> Time {
+        if self.store.use_sim_time() {
+            Time::from_secs_f64(self.sim.sim_time_s)
+        } else {
+            wall_now()
+        }
+    }
+
+    fn room_for(&self, n: usize) -> Result<(), String> {
+        let cap = self.commands.capacity().unwrap_or(usize::MAX);
+        if self.commands.is_closed() {
+            Err("the solver has stopped".into())
+        } else if cap.saturating_sub(self.commands.len()) < n {
+            Err("solver command queue full; try again".into())
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Only called after `room_for`: the node is the only sender, so this cannot fail for
+    /// lack of room.
+    fn send(&self, commands: Vec<Command>) {
+        for c in commands {
+            if let Err(e) = self.commands.try_send(c) {
+                warn!("command to the solver lost: {e}");
+            }
+        }
+    }
+
+    fn announce(&self, changes: &[(String, ParameterValue)]) {
+        if changes.is_empty() {
+            return;
+        }
+        let event = ParameterEvent::changed(self.stamp(), &self.fqn, changes);
+        self.publish_parameter_event(event);
+    }
+
+    fn publish_parameter_event(&self, event: ParameterEvent) {
+        if let Some(tap) = &self.tap {
+            tap.parameter_event(&event);
+        }
+        if let Err(e) = self.pubs.parameter_events.publish(event) {
+            warn!("/parameter_events: {e:?}");
+        }
+    }
+
+    /// Validates, sends to the solver, commits and announces one change set (all or nothing).
+    fn apply_parameters(&mut self, params: &[msg::Parameter]) -> SetParametersResult {
+        match self.try_apply(params) {
+            Ok(()) => SetParametersResult {
+                successful: true,
+                reason: String::new(),
+            },
+            Err(reason) => {
+                info!("parameter change refused: {reason}");
+                SetParametersResult {
+                    successful: false,
+                    reason,
+                }
+            }
+        }
+    }
+
+    fn try_apply(&mut self, params: &[msg::Parameter]) -> Result<(), String> {
+        let prepared: Prepared = self.store.prepare(params)?;
+        let mut solver = prepared.solver_changes();
+        let paused = solver
+            .iter()
+            .rev()
+            .find(|(k, _)| k == "paused")
+            .map(|(_, v)| matches!(v, ParameterValue::Bool(true)));
+        solver.retain(|(k, _)| k != "paused");
+        if paused.is_some() {
+            self.sim.check_paused_parameter()?;
+        }
+        let mut commands = Vec::new();
+        if !solver.is_empty() {
+            commands.push(Command::SetParameters(solver));
+        }
+        if let Some(p) = paused {
+            commands.push(Command::Pause(p));
+        }
+        self.room_for(commands.len())?;
+        self.send(commands);
+        if let Some(p) = paused {
+            self.sim.on_paused_parameter(p);
+        }
+        let changes = prepared.changes.clone();
+        self.store.commit(prepared);
+        self.announce(&changes);
+        Ok(())
+    }
+
+    fn apply_effects(&mut self, fx: Effects) {
+        self.send(fx.commands);
+        if let Some(p) = fx.paused_parameter {
+            if let Some(change) = self
+                .store
+                .record_internal("paused", ParameterValue::Bool(p))
+            {
+                self.announce(&[change]);
+            }
+        }
+    }
+
+    /// Publishes the newest telemetry; returns the step call it completes.
+    fn on_telemetry(&mut self, t: &Telemetry) -> Option<RmwRequestId> {
+        let header = Header {
+            stamp: Time::from_secs_f64(t.sim_time_s),
+            frame_id: msg::FRAME_ID.to_string(),
+        };
+        let results = [
+            self.pubs
+                .wall_pressure
+                .publish(WallPressure::from(t))
+                .err()
+                .map(|e| format!("{e:?}")),
+            self.pubs
+                .discharge_rate
+                .publish(DischargeRate::from(t))
+                .err()
+                .map(|e| format!("{e:?}")),
+            self.pubs
+                .insert
+                .publish(InsertState::from(t))
+                .err()
+                .map(|e| format!("{e:?}")),
+            self.pubs
+                .clock
+                .publish(Clock {
+                    clock: header.stamp,
+                })
+                .err()
+                .map(|e| format!("{e:?}")),
+        ];
+        for e in results.into_iter().flatten() {
+            warn!("publish failed: {e}");
+        }
+        if let Some(tap) = &self.tap {
+            tap.telemetry(t);
+        }
+        self.status.published.fetch_add(1, Ordering::Relaxed);
+        if self.last_diagnostics.elapsed() >= Duration::from_secs(1) {
+            self.publish_diagnostics(header);
+        }
+        self.sim.on_telemetry(t.sim_time_s)
+    }
+
+    fn publish_diagnostics(&mut self, header: Header) {
+        let dropped = self.status.dropped_telemetry();
+        let new_drops = dropped - self.dropped_at_last_diagnostics;
+        self.dropped_at_last_diagnostics = dropped;
+        self.last_diagnostics = Instant::now();
+        let kv = |k: &str, v: String| KeyValue {
+            key: k.into(),
+            value: v,
+        };
+        let status = DiagnosticStatus {
+            level: if new_drops > 0 {
+                DiagnosticStatus::WARN
+            } else {
+                DiagnosticStatus::OK
+            },
+            name: format!("{}: telemetry", self.fqn.trim_start_matches('/')),
+            message: if new_drops > 0 {
+                format!("{new_drops} telemetry samples dropped in the last second: the node lags the solver")
+            } else {
+                "ok".into()
+            },
+            hardware_id: "silo_dem".into(),
+            values: vec![
+                kv("published", self.status.published().to_string()),
+                kv("dropped_total", dropped.to_string()),
+                kv("sim_time_s", self.sim.sim_time_s.to_string()),
+            ],
+        };
+        if let Err(e) = self.pubs.diagnostics.publish(DiagnosticArray {
+            header,
+            status: vec![status],
+        }) {
+            warn!("/diagnostics: {e:?}");
+        }
+    }
+
+    fn features(&self) -> SimulatorFeatures {
+        use SimulatorFeatures as F;
+        SimulatorFeatures {
+            features: vec![
+                F::SIMULATION_RESET,
+                F::SIMULATION_STATE_GETTING,
+                F::SIMULATION_STATE_SETTING,
+                F::SIMULATION_STATE_PAUSE,
+                F::STEP_SIMULATION_SINGLE,
+                F::STEP_SIMULATION_MULTIPLE,
+            ],
+            spawn_formats: vec![],
+            custom_info: format!(
+                "silo-dem granular silo discharge (DEM). StepSimulation steps are solver time steps of {} s (parameter time_step_s); reset scopes SCOPE_DEFAULT/SCOPE_ALL only; state changes are refused while parameters are locked.",
+                self.store.config().time_step_s
+            ),
+        }
+    }
+
+    /// State-changing simulation services obey the parameter lock (a monitored plant must not
+    /// be driven from the graph), and need room in the command queue.
+    fn may_control(&self) -> Result<(), SimResult> {
+        if self.store.locked() {
+            return Err(SimResult::err(
+                SimResult::RESULT_OPERATION_FAILED,
+                "refused: parameters are locked (--lock-parameters / lock_parameters: true)",
+            ));
+        }
+        self.room_for(SimControl::<()>::MAX_COMMANDS)
+            .map_err(|m| SimResult::err(SimResult::RESULT_OPERATION_FAILED, m))
+    }
+}
+
+fn reply<Req: ros2_client::Message + Clone + 'static, Resp: ros2_client::Message + 'static>(
+    server: &Server<Req, Resp>,
+    what: &str,
+    id: RmwRequestId,
+    resp: Resp,
+) {
+    if let Err(e) = server.send_response(id, resp) {
+        warn!("{what}: cannot send the response: {e:?}");
+    }
+}
+
+async fn run(
+    mut core: Core,
+    servers: Servers,
+    node: Node,
+    telemetry: TelemetryReceiver,
+    stop: async_channel::Receiver<()>,
+) {
+    serve(&mut core, &servers, &node, &telemetry, &stop).await;
+    info!("ROS 2 node {} stopped", core.fqn);
+    // Servers and publishers go before the node whose participant they belong to.
+    drop(servers);
+    drop(core);
+    drop(node);
+}
+
+async fn serve(
+    core: &mut Core,
+    s: &Servers,
+    node: &Node,
+    telemetry: &TelemetryReceiver,
+    stop: &async_channel::Receiver<()>,
+) {
+    node.rosout_raw(
+        ros2_client::builtin_interfaces::Time::now(),
+        ros2_client::ros2::LogLevel::Info,
+        node.base_name(),
+        &format!("silo_dem node {} up", core.fqn),
+        file!(),
+        "run",
+        line!(),
+    );
+    let list = s.list.receive_request_stream();
+    let get = s.get.receive_request_stream();
+    let get_types = s.get_types.receive_request_stream();
+    let set = s.set.receive_request_stream();
+    let set_atomically = s.set_atomically.receive_request_stream();
+    let describe = s.describe.receive_request_stream();
+    let step = s.step.receive_request_stream();
+    let get_state = s.get_state.receive_request_stream();
+    let set_state = s.set_state.receive_request_stream();
+    let reset = s.reset.receive_request_stream();
+    let features = s.features.receive_request_stream();
+    pin_mut!(
+        list,
+        get,
+        get_types,
+        set,
+        set_atomically,
+        describe,
+        step,
+        get_state,
+        set_state,
+        reset,
+        features
+    );
+    // A clone to select on: once the solver has closed the channel and it is drained, the
+    // stream is terminated and `select!` skips it (the node keeps answering until stopped).
+    let telemetry_stream = telemetry.rx.clone();
+    pin_mut!(telemetry_stream);
+    let mut closed_reported = false;
+
+    loop {
+        if !closed_reported && telemetry.rx.is_closed() && telemetry.rx.is_empty() {
+            closed_reported = true;
+            warn!("the solver closed the telemetry channel");
+        }
+        select! {
+            _ = stop.recv().fuse() => break,
+            t = telemetry_stream.select_next_some() => {
+                let mut t = t;
+                // Publish only the newest of what has queued up.
+                while let Ok(newer) = telemetry.rx.try_recv() {
+                    core.status.skipped.fetch_add(1, Ordering::Relaxed);
+                    t = newer;
+                }
+                if let Some(id) = core.on_telemetry(&t) {
+                    reply(&s.step, "step_simulation", id, StepSimulationResponse { result: SimResult::ok() });
+                }
+            },
+            r = list.select_next_some() => match r {
+                Ok((id, req)) => reply(&s.list, "list_parameters", id,
+                    ListParametersResponse { result: core.store.list(&req.prefixes, req.depth) }),
+                Err(e) => warn!("list_parameters: bad request: {e:?}"),
+            },
+            r = get.select_next_some() => match r {
+                Ok((id, req)) => reply(&s.get, "get_parameters", id,
+                    GetParametersResponse { values: core.store.get_many(&req.names) }),
+                Err(e) => warn!("get_parameters: bad request: {e:?}"),
+            },
+            r = get_types.select_next_some() => match r {
+                Ok((id, req)) => reply(&s.get_types, "get_parameter_types", id,
+                    GetParameterTypesResponse { types: core.store.types(&req.names) }),
+                Err(e) => warn!("get_parameter_types: bad request: {e:?}"),
+            },
+            r = describe.select_next_some() => match r {
+                Ok((id, req)) => reply(&s.describe, "describe_parameters", id,
+                    DescribeParametersResponse { descriptors: core.store.describe(&req.names) }),
+                Err(e) => warn!("describe_parameters: bad request: {e:?}"),
+            },
+            r = set.select_next_some() => match r {
+                Ok((id, req)) => {
+                    // Each parameter on its own, in order, as rclcpp's set_parameters.
+                    let results = req.parameters.iter().map(|p| core.apply_parameters(std::slice::from_ref(p))).collect();
+                    reply(&s.set, "set_parameters", id, SetParametersResponse { results });
+                }
+                Err(e) => warn!("set_parameters: bad request: {e:?}"),
+            },
+            r = set_atomically.select_next_some() => match r {
+                Ok((id, req)) => {
+                    let result = core.apply_parameters(&req.parameters);
+                    reply(&s.set_atomically, "set_parameters_atomically", id, SetParametersAtomicallyResponse { result });
+                }
+                Err(e) => warn!("set_parameters_atomically: bad request: {e:?}"),
+            },
+            r = step.select_next_some() => match r {
+                Ok((id, req)) => {
+                    let outcome = core.may_control().map_err(|e| (e, id)).and_then(|()| core.sim.step(req.steps, id));
+                    match outcome {
+                        // Answered when the solver reports the end of the step.
+                        Ok(fx) => { debug!("step of {} steps started", req.steps); core.apply_effects(fx) }
+                        Err((result, id)) => reply(&s.step, "step_simulation", id, StepSimulationResponse { result }),
+                    }
+                }
+                Err(e) => warn!("step_simulation: bad request: {e:?}"),
+            },
+            r = get_state.select_next_some() => match r {
+                Ok((id, _)) => reply(&s.get_state, "get_simulation_state", id, GetSimulationStateResponse {
+                    state: SimulationState { state: core.sim.wire_state() },
+                    result: SimResult::ok(),
+                }),
+                Err(e) => warn!("get_simulation_state: bad request: {e:?}"),
+            },
+            r = set_state.select_next_some() => match r {
+                Ok((id, req)) => {
+                    let result = match core.may_control().and_then(|()| core.sim.set_state(req.state.state)) {
+                        Ok(fx) => {
+                            core.apply_effects(fx);
+                            if req.state.state == SimulationState::STATE_QUITTING {
+                                core.status.quit_requested.store(true, Ordering::Relaxed);
+                            }
+                            SimResult::ok()
+                        }
+                        Err(r) => r,
+                    };
+                    reply(&s.set_state, "set_simulation_state", id, SetSimulationStateResponse { result });
+                }
+                Err(e) => warn!("set_simulation_state: bad request: {e:?}"),
+            },
+            r = reset.select_next_some() => match r {
+                Ok((id, req)) => {
+                    let result = match core.may_control().and_then(|()| core.sim.reset(req.scope)) {
+                        Ok((fx, aborted)) => {
+                            core.apply_effects(fx);
+                            if let Some(step_id) = aborted {
+                                reply(&s.step, "step_simulation", step_id, StepSimulationResponse {
+                                    result: SimResult::err(SimResult::RESULT_OPERATION_FAILED, "aborted by ResetSimulation"),
+                                });
+                            }
+                            SimResult::ok()
+                        }
+                        Err(r) => r,
+                    };
+                    reply(&s.reset, "reset_simulation", id, ResetSimulationResponse { result });
+                }
+                Err(e) => warn!("reset_simulation: bad request: {e:?}"),
+            },
+            r = features.select_next_some() => match r {
+                Ok((id, _)) => reply(&s.features, "get_simulator_features", id,
+                    GetSimulatorFeaturesResponse { features: core.features() }),
+                Err(e) => warn!("get_simulator_features: bad request: {e:?}"),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn name_resolution_and_remaps() {
+        let mut o = RosNodeOptions {
+            node_name: "silo_a".into(),
+            namespace: "/plant1".into(),
+            ..Default::default()
+        };
+        assert_eq!(o.resolve("~/wall_pressure"), "/plant1/silo_a/wall_pressure");
+        assert_eq!(o.resolve("/clock"), "/clock");
+        assert_eq!(o.resolve("foo"), "/plant1/foo");
+        o.remaps = vec![
+            ("~/wall_pressure".into(), "/plant/pressure".into()),
+            ("/clock".into(), "sim_clock".into()),
+        ];
+        assert_eq!(o.resolve("~/wall_pressure"), "/plant/pressure");
+        assert_eq!(o.resolve("/clock"), "/plant1/sim_clock");
+        assert_eq!(
+            RosNodeOptions::default().resolve("~/insert"),
+            "/silo_dem/insert"
+        );
+    }
+
+    #[test]
+    fn telemetry_queue_drops_the_oldest_and_counts() {
+        let (tx, rx) = telemetry_channel(2);
+        for step in 0..5 {
+            assert!(tx.send(Telemetry {
+                step,
+                ..Default::default()
+            }));
+        }
+        assert_eq!(tx.dropped(), 3);
+        assert_eq!(rx.rx.try_recv().unwrap().step, 3);
+        assert_eq!(rx.rx.try_recv().unwrap().step, 4);
+        drop(rx);
+        assert!(!tx.send(Telemetry::default()));
+    }
+
+    #[test]
+    fn service_mapping_names() {
+        assert_eq!(
+            "Cyclone".parse::<ServiceMappingChoice>().unwrap(),
+            ServiceMappingChoice::Cyclone
+        );
+        assert!("basic".parse::<ServiceMappingChoice>().is_err());
+    }
+}

@@ -1,0 +1,474 @@
+//! The parameter side of the node, without any middleware: the six `rcl_interfaces` services
+//! as functions of the node's copy of the configuration, so they can be tested directly.
+//!
+//! Every configuration key is a parameter under its dotted name, plus `use_sim_time`. Keys with
+//! `live == true` in the configuration table are settable; all others are read-only, and with
+//! `lock_parameters` every one is. Values are checked by `Config::set_parameters` (type, range,
+//! geometric feasibility); a refused change leaves everything as it was.
+
+use crate::config::{Config, ParameterInfo, ParameterType, ParameterValue};
+use crate::msg::{self, ParameterType as Wire};
+use crate::ros::interfaces::{
+    FloatingPointRange, IntegerRange, ListParametersResult, ParameterDescriptor,
+};
+use crate::ros::ros_args::USE_SIM_TIME;
+
+/// One accepted change set, not yet committed: the node first hands the solver its commands,
+/// and commits only when that succeeded.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    config: Config,
+    use_sim_time: bool,
+    /// Every accepted change, typed as stored (for `/parameter_events`).
+    pub changes: Vec<(String, ParameterValue)>,
+}
+
+impl Prepared {
+    /// The changes the solver applies (everything but the node-level `use_sim_time`).
+    pub fn solver_changes(&self) -> Vec<(String, ParameterValue)> {
+        self.changes
+            .iter()
+            .filter(|(k, _)| k != USE_SIM_TIME)
+            .cloned()
+            .collect()
+    }
+}
+
+pub struct ParameterStore {
+    config: Config,
+    use_sim_time: bool,
+    table: Vec<ParameterInfo>,
+}
+
+fn use_sim_time_info() -> ParameterInfo {
+    ParameterInfo {
+        key: USE_SIM_TIME.to_string(),
+        parameter_type: ParameterType::Bool,
+        description: "stamp the node's own messages (parameter events, rosout) from /clock; topic header stamps are always simulation time",
+        range: None,
+        choices: &[],
+        live: true,
+    }
+}
+
+pub fn wire_type(t: ParameterType) -> u8 {
+    match t {
+        ParameterType::Bool => Wire::PARAMETER_BOOL,
+        ParameterType::Integer => Wire::PARAMETER_INTEGER,
+        ParameterType::Double => Wire::PARAMETER_DOUBLE,
+        ParameterType::String => Wire::PARAMETER_STRING,
+        ParameterType::DoubleArray => Wire::PARAMETER_DOUBLE_ARRAY,
+    }
+}
+
+fn wire_type_name(t: u8) -> &'static str {
+    match t {
+        Wire::PARAMETER_NOT_SET => "not set",
+        Wire::PARAMETER_BOOL => "bool",
+        Wire::PARAMETER_INTEGER => "integer",
+        Wire::PARAMETER_DOUBLE => "double",
+        Wire::PARAMETER_STRING => "string",
+        Wire::PARAMETER_BYTE_ARRAY => "byte array",
+        Wire::PARAMETER_BOOL_ARRAY => "bool array",
+        Wire::PARAMETER_INTEGER_ARRAY => "integer array",
+        Wire::PARAMETER_DOUBLE_ARRAY => "double array",
+        Wire::PARAMETER_STRING_ARRAY => "string array",
+        _ => "unknown type",
+    }
+}
+
+/// A wire value as the configuration's type for `key`, or why not. An integer is accepted
+/// where a double is expected (as `-p x:=1` is); everything else must match exactly, as in rclcpp.
+pub fn from_wire(
+    key: &str,
+    expected: ParameterType,
+    v: &msg::ParameterValue,
+) -> Result<ParameterValue, String> {
+    let value = match (expected, v.r#type) {
+        (ParameterType::Bool, Wire::PARAMETER_BOOL) => ParameterValue::Bool(v.bool_value),
+        (ParameterType::Integer, Wire::PARAMETER_INTEGER) => ParameterValue::Integer(v.integer_value),
+        (ParameterType::Double, Wire::PARAMETER_DOUBLE) => ParameterValue::Double(v.double_value),
+        (ParameterType::Double, Wire::PARAMETER_INTEGER) => ParameterValue::Double(v.integer_value as f64),
+        (ParameterType::String, Wire::PARAMETER_STRING) => ParameterValue::String(v.string_value.clone()),
+        (ParameterType::DoubleArray, Wire::PARAMETER_DOUBLE_ARRAY) => {
+            ParameterValue::DoubleArray(v.double_array_value.clone())
+        }
+        (_, Wire::PARAMETER_NOT_SET) => {
+            return Err(format!("parameter '{key}' cannot be undeclared: it is statically typed"))
+        }
+        (_, got) => {
+            return Err(format!(
+                "wrong parameter type: parameter '{key}' is of type {}, setting it to {} is not allowed",
+                expected.name(),
+                wire_type_name(got)
+            ))
+        }
+    };
+    Ok(value)
+}
+
+impl ParameterStore {
+    pub fn new(config: Config, use_sim_time: bool) -> Self {
+        let mut table = Config::parameter_table();
+        table.push(use_sim_time_info());
+        ParameterStore {
+            config,
+            use_sim_time,
+            table,
+        }
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    pub fn use_sim_time(&self) -> bool {
+        self.use_sim_time
+    }
+
+    pub fn locked(&self) -> bool {
+        self.config.lock_parameters
+    }
+
+    fn info(&self, name: &str) -> Option<&ParameterInfo> {
+        self.table.iter().find(|p| p.key == name)
+    }
+
+    /// Every parameter name, in table order.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.table.iter().map(|p| p.key.as_str())
+    }
+
+    pub fn get(&self, name: &str) -> Option<ParameterValue> {
+        if name == USE_SIM_TIME {
+            Some(ParameterValue::Bool(self.use_sim_time))
+        } else {
+            self.config.get_parameter(name)
+        }
+    }
+
+    /// All current values, for the start-up `/parameter_events` (`new_parameters`).
+    pub fn all(&self) -> Vec<(String, ParameterValue)> {
+        self.table
+            .iter()
+            .filter_map(|p| self.get(&p.key).map(|v| (p.key.clone(), v)))
+            .collect()
+    }
+
+    /// GetParameters: one value per name, NOT_SET for unknown names (index-aligned, as rclpy).
+    pub fn get_many(&self, names: &[String]) -> Vec<msg::ParameterValue> {
+        names
+            .iter()
+            .map(|n| {
+                self.get(n)
+                    .map(|v| msg::ParameterValue::from(&v))
+                    .unwrap_or_default()
+            })
+            .collect()
+    }
+
+    /// GetParameterTypes: NOT_SET (0) for unknown names.
+    pub fn types(&self, names: &[String]) -> Vec<u8> {
+        names
+            .iter()
+            .map(|n| {
+                self.info(n)
+                    .map_or(Wire::PARAMETER_NOT_SET, |i| wire_type(i.parameter_type))
+            })
+            .collect()
+    }
+
+    /// ListParameters with rclcpp's semantics for prefixes and depth (0 = recursive).
+    pub fn list(&self, prefixes: &[String], depth: u64) -> ListParametersResult {
+        let within = |s: &str| depth == 0 || (s.matches('.').count() as u64) < depth;
+        let mut result = ListParametersResult::default();
+        for name in self.names() {
+            let all = prefixes.is_empty() && within(name);
+            let by_prefix = prefixes.iter().any(|p| {
+                name == p
+                    || (name.len() > p.len()
+                        && name.starts_with(p.as_str())
+                        && name[p.len()..].starts_with('.')
+                        && within(&name[p.len()..]))
+            });
+            if all || by_prefix {
+                result.names.push(name.to_string());
+                if let Some((ns, _)) = name.rsplit_once('.') {
+                    if !result.prefixes.iter().any(|p| p == ns) {
+                        result.prefixes.push(ns.to_string());
+                    }
+                }
+            }
+        }
+        result
+    }
+
+    /// DescribeParameters with real descriptors; an unknown name gets a descriptor of type
+    /// NOT_SET (index-aligned).
+    pub fn describe(&self, names: &[String]) -> Vec<ParameterDescriptor> {
+        names
+            .iter()
+            .map(|n| match self.info(n) {
+                Some(info) => self.descriptor(info),
+                None => ParameterDescriptor {
+                    name: n.clone(),
+                    description: "no such parameter".into(),
+                    ..Default::default()
+                },
+            })
+            .collect()
+    }
+
+    fn descriptor(&self, info: &ParameterInfo) -> ParameterDescriptor {
+        let mut constraints: Vec<String> = Vec::new();
+        let mut d = ParameterDescriptor {
+            name: info.key.clone(),
+            r#type: wire_type(info.parameter_type),
+            description: info.description.to_string(),
+            read_only: self.locked() || !info.live,
+            dynamic_typing: false,
+            ..Default::default()
+        };
+        match (info.parameter_type, info.range) {
+            (ParameterType::Double, Some((from, to))) => {
+                d.floating_point_range.push(FloatingPointRange {
+                    from_value: from,
+                    to_value: to,
+                    step: 0.0,
+                })
+            }
+            (ParameterType::Integer, Some((from, to))) => d.integer_range.push(IntegerRange {
+                // Saturating casts: the table's open upper bound is f64::MAX.
+                from_value: from as i64,
+                to_value: to as i64,
+                step: 0,
+            }),
+            // ROS descriptors carry ranges only for scalars.
+            (ParameterType::DoubleArray, Some((from, to))) => {
+                constraints.push(format!("each element in [{from}, {to}]"))
+            }
+            _ => {}
+        }
+        if !info.choices.is_empty() {
+            constraints.push(format!("one of: {}", info.choices.join(", ")));
+        }
+        if info.key.starts_with("insert.") && info.live {
+            constraints.push(
+                "must leave the insert clear of the hopper walls and the outlet (checked on set); applied kinematically at bounded speed".into(),
+            );
+        }
+        if info.parameter_type == ParameterType::Double && info.range.is_some() {
+            constraints.push("an integer value is accepted and converted".into());
+        }
+        if self.locked() {
+            constraints.push("parameters are locked (lock_parameters)".into());
+        } else if !info.live {
+            constraints.push("set at start-up only (--config, --set, -p, --params-file)".into());
+        }
+        d.additional_constraints = constraints.join("; ");
+        d
+    }
+
+    /// Checks a change set against the current state; all or nothing.
+    pub fn prepare(&self, params: &[msg::Parameter]) -> Result<Prepared, String> {
+        let mut config_changes = Vec::new();
+        let mut use_sim_time = self.use_sim_time;
+        let mut changes = Vec::new();
+        for p in params {
+            let info = self
+                .info(&p.name)
+                .ok_or_else(|| format!("parameter '{}' is not declared", p.name))?;
+            if self.locked() {
+                return Err(format!(
+                    "parameter '{}' is read-only: parameters are locked (--lock-parameters / lock_parameters: true)",
+                    p.name
+                ));
+            }
+            if !info.live {
+                return Err(format!(
+                    "parameter '{}' is read-only: it is fixed at start-up (--config, --set, -p or --params-file)",
+                    p.name
+                ));
+            }
+            let value = from_wire(&p.name, info.parameter_type, &p.value)?;
+            if p.name == USE_SIM_TIME {
+                use_sim_time = matches!(value, ParameterValue::Bool(true));
+            } else {
+                config_changes.push((p.name.clone(), value.clone()));
+            }
+            changes.push((p.name.clone(), value));
+        }
+        let mut config = self.config.clone();
+        config
+            .set_parameters(&config_changes)
+            .map_err(|e| e.to_string())?;
+        // Report what is stored (an integer given for a double is a double from now on).
+        let changes = changes
+            .into_iter()
+            .map(|(k, v)| {
+                let stored = if k == USE_SIM_TIME {
+                    v
+                } else {
+                    config.get_parameter(&k).unwrap_or(v)
+                };
+                (k, stored)
+            })
+            .collect();
+        Ok(Prepared {
+            config,
+            use_sim_time,
+            changes,
+        })
+    }
+
+    pub fn commit(&mut self, prepared: Prepared) {
+        self.config = prepared.config;
+        self.use_sim_time = prepared.use_sim_time;
+    }
+
+    /// Records a change that did not come from the parameter services (the `paused` state set
+    /// through SetSimulationState), bypassing `live`/lock checks: returns the stored change.
+    pub fn record_internal(
+        &mut self,
+        key: &str,
+        value: ParameterValue,
+    ) -> Option<(String, ParameterValue)> {
+        if self.get(key).as_ref() == Some(&value) {
+            return None;
+        }
+        self.config.set_parameter(key, &value).ok()?;
+        Some((key.to_string(), value))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(name: &str, v: ParameterValue) -> msg::Parameter {
+        msg::Parameter {
+            name: name.into(),
+            value: (&v).into(),
+        }
+    }
+
+    fn store() -> ParameterStore {
+        ParameterStore::new(Config::paper(), false)
+    }
+
+    #[test]
+    fn every_key_is_listed_with_use_sim_time() {
+        let s = store();
+        let all = s.list(&[], 0);
+        assert_eq!(all.names.len(), Config::parameter_table().len() + 1);
+        assert!(all.names.iter().any(|n| n == "use_sim_time"));
+        assert!(all.prefixes.iter().any(|n| n == "insert"));
+        // depth 1: only names without a dot.
+        assert!(s.list(&[], 1).names.iter().all(|n| !n.contains('.')));
+        // rclcpp counts the dot after the prefix: depth 2 = names directly under it.
+        let ins = s.list(&["insert".into()], 2);
+        assert!(ins.names.iter().all(|n| n.starts_with("insert.")) && !ins.names.is_empty());
+        let contact = s.list(&["contact".into()], 2);
+        assert!(
+            contact.names.iter().all(|n| n.matches('.').count() == 1),
+            "{:?}",
+            contact.names
+        );
+    }
+
+    #[test]
+    fn descriptors_are_real() {
+        let s = store();
+        let d = &s.describe(&["insert.vertex_angle_deg".into()])[0];
+        assert_eq!(d.r#type, Wire::PARAMETER_DOUBLE);
+        assert!(!d.read_only);
+        assert!(!d.description.is_empty());
+        assert_eq!(d.floating_point_range[0].from_value, 10.0);
+        assert_eq!(d.floating_point_range[0].to_value, 170.0);
+        let d = &s.describe(&["particles.count".into()])[0];
+        assert!(d.read_only);
+        assert_eq!(d.integer_range[0].from_value, 1);
+        let d = &s.describe(&["silo.geometry".into()])[0];
+        assert!(d.additional_constraints.contains("planar, cylindrical"));
+        let d = &s.describe(&["nope".into()])[0];
+        assert_eq!(d.r#type, Wire::PARAMETER_NOT_SET);
+    }
+
+    #[test]
+    fn set_checks_type_range_liveness_and_geometry() {
+        let mut s = store();
+        let ok = s
+            .prepare(&[p("insert.vertex_angle_deg", ParameterValue::Double(90.0))])
+            .unwrap();
+        assert_eq!(ok.solver_changes().len(), 1);
+        s.commit(ok);
+        assert_eq!(s.config().insert.vertex_angle_deg, 90.0);
+        let e = s
+            .prepare(&[p("insert.vertex_angle_deg", ParameterValue::Double(500.0))])
+            .unwrap_err();
+        assert!(e.contains("out of range") && e.contains("170"), "{e}");
+        let e = s
+            .prepare(&[p(
+                "insert.vertex_angle_deg",
+                ParameterValue::String("x".into()),
+            )])
+            .unwrap_err();
+        assert!(e.contains("wrong parameter type"), "{e}");
+        let e = s
+            .prepare(&[p("silo.width_m", ParameterValue::Double(0.5))])
+            .unwrap_err();
+        assert!(e.contains("read-only") && e.contains("start-up"), "{e}");
+        let e = s
+            .prepare(&[p(
+                "insert.height_above_orifice_m",
+                ParameterValue::Double(0.0),
+            )])
+            .unwrap_err();
+        assert!(e.contains("infeasible"), "{e}");
+        // Integer for a double is converted, and reported as stored.
+        let ok = s
+            .prepare(&[p("insert.vertex_angle_deg", ParameterValue::Integer(45))])
+            .unwrap();
+        assert_eq!(ok.changes[0].1, ParameterValue::Double(45.0));
+    }
+
+    #[test]
+    fn prepare_is_all_or_nothing() {
+        let s = store();
+        let e = s
+            .prepare(&[
+                p("insert.vertex_angle_deg", ParameterValue::Double(30.0)),
+                p("insert.base_radius_m", ParameterValue::Double(99.0)),
+            ])
+            .unwrap_err();
+        assert!(e.contains("insert.base_radius_m"), "{e}");
+        assert_eq!(s.config().insert.vertex_angle_deg, 60.0);
+    }
+
+    #[test]
+    fn lock_makes_everything_read_only() {
+        let mut config = Config::paper();
+        config.lock_parameters = true;
+        let s = ParameterStore::new(config, false);
+        let e = s
+            .prepare(&[p("publish_rate_hz", ParameterValue::Double(10.0))])
+            .unwrap_err();
+        assert!(e.contains("locked"), "{e}");
+        assert!(s.describe(&["publish_rate_hz".into()])[0].read_only);
+    }
+
+    #[test]
+    fn use_sim_time_is_node_level() {
+        let mut s = store();
+        let ok = s
+            .prepare(&[p(USE_SIM_TIME, ParameterValue::Bool(true))])
+            .unwrap();
+        assert!(ok.solver_changes().is_empty());
+        s.commit(ok);
+        assert!(s.use_sim_time());
+        assert_eq!(
+            s.types(&[USE_SIM_TIME.into(), "x".into()]),
+            vec![Wire::PARAMETER_BOOL, 0]
+        );
+    }
+}

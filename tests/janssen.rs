@@ -1,0 +1,112 @@
+//! Janssen: in a static filled bin the wall pressure grows with depth and saturates, well
+//! below the hydrostatic value.
+
+use silo_dem::config::Config;
+use silo_dem::measure;
+use silo_dem::scenario::silo::Silo;
+
+#[test]
+fn bin_wall_pressure_saturates_with_depth() {
+    let mut config = Config::paper();
+    config.silo.width_m = 0.1;
+    config.silo.height_m = 1.0;
+    config.silo.outlet_width_m = 0.06;
+    config.insert.enabled = false;
+    config.particles.count = 1500;
+    config.pressure.bin_segments = 12;
+    config.fill.cache_dir = "target/silo-dem-fills".into();
+    config.fill.max_settle_time_s = 1.5;
+    let mut silo = Silo::filled(&config, |_, _| {}).unwrap();
+    // Janssen's law needs the wall friction mobilised: the column must have slid down along
+    // the walls, as it does while a silo is filled. Lower the plug by 2 mm (a quarter of a
+    // diameter, so nothing leaks past it), then hold it.
+    let plug = silo.plug;
+    silo.world.walls.get_mut(plug).velocity = silo_dem::vec3(0.0, 0.0, -0.01);
+    for _ in 0..(0.2 / config.time_step_s) as usize {
+        silo.step().unwrap();
+    }
+    silo.world.walls.get_mut(plug).velocity = silo_dem::Vector3::zeros();
+    for _ in 0..(0.2 / config.time_step_s) as usize {
+        silo.step().unwrap();
+    }
+    let _ = measure::bin_pressure(&mut silo);
+    let steps = (0.2 / config.time_step_s) as usize;
+    for _ in 0..steps {
+        silo.step().unwrap();
+    }
+    let (centres, left, right) = measure::bin_pressure(&mut silo);
+    let top = silo.fill_top;
+    let layout = silo.layout.clone();
+    let area = 0.5 * (layout.width + layout.outlet_width) * layout.hopper_height
+        + layout.width * (top - layout.hopper_height);
+    let bulk = silo.initial_mass / (area * layout.slab_depth);
+    // (depth below the surface, mean pressure of both walls) for the segments under the surface.
+    let profile: Vec<(f64, f64)> = centres
+        .iter()
+        .zip(left.iter().zip(&right))
+        .filter(|(z, _)| **z < top - 0.03)
+        .map(|(z, (l, r))| (top - z, 0.5 * (l + r)))
+        .collect();
+    for (depth, p) in &profile {
+        println!(
+            "depth {depth:.3} m: {p:8.1} Pa (hydrostatic ρ_b g h = {:8.1} Pa)",
+            bulk * 9.81 * depth
+        );
+    }
+    // Janssen fit p = p_sat (1 − exp(−h/λ)), λ by a scan, p_sat by least squares.
+    let fit = |lambda: f64| {
+        let shape: Vec<f64> = profile
+            .iter()
+            .map(|(h, _)| 1.0 - (-h / lambda).exp())
+            .collect();
+        let p_sat = profile
+            .iter()
+            .zip(&shape)
+            .map(|((_, p), s)| p * s)
+            .sum::<f64>()
+            / shape.iter().map(|s| s * s).sum::<f64>();
+        let error = profile
+            .iter()
+            .zip(&shape)
+            .map(|((_, p), s)| (p - p_sat * s).powi(2))
+            .sum::<f64>();
+        (error, p_sat)
+    };
+    let (lambda, (error, p_sat)) = (1..400)
+        .map(|k| k as f64 * 0.005)
+        .map(|l| (l, fit(l)))
+        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+        .unwrap();
+    let rms = (error / profile.len() as f64).sqrt();
+    let deepest = profile
+        .iter()
+        .cloned()
+        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
+    let mu_wall = config.contact.particle_wall.friction;
+    println!(
+        "fill {top:.3} m, bulk density {bulk:.0} kg/m³: λ = {lambda:.3} m, p_sat = {p_sat:.0} Pa, rms {rms:.0} Pa; K = W/(2 μ_w λ) = {:.2}",
+        layout.width / (2.0 * mu_wall * lambda)
+    );
+    assert!(profile.len() >= 5, "too few segments under the surface");
+    // Grows with depth near the top...
+    assert!(profile
+        .iter()
+        .rev()
+        .take(3)
+        .collect::<Vec<_>>()
+        .windows(2)
+        .all(|w| w[1].1 >= w[0].1 * 0.9));
+    // ... saturates: the Janssen length is well inside the fill, the fit is good, and the
+    // deepest pressure is far below hydrostatic.
+    assert!(
+        lambda < 0.5 * deepest.0,
+        "no saturation: λ = {lambda} for a {} m column",
+        deepest.0
+    );
+    assert!(rms < 0.2 * p_sat, "Janssen fit rms {rms} vs p_sat {p_sat}");
+    assert!(
+        deepest.1 < 0.5 * bulk * 9.81 * deepest.0,
+        "deepest pressure {} is not below half hydrostatic",
+        deepest.1
+    );
+}
