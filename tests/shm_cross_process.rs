@@ -233,10 +233,10 @@ fn python() -> Option<String> {
 
 #[test]
 fn python_consumer_reads_frames() {
-    let Some(py) = python() else {
-        eprintln!("SKIPPED: no Python with iceoryx2 and numpy (set SILO_DEM_PYTHON)");
-        return;
-    };
+    // A skipped real-reader test must not count as passing.
+    let py = python().expect(
+        "SILO_DEM_PYTHON must name a Python with iceoryx2 and numpy: run `bash tests/run.sh`",
+    );
     let service = unique_service("python");
     let _publisher = spawn_publisher(&service, "20");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/particle_monitor.py");
