@@ -10,5 +10,12 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 export SILO_DEM_PYTHON="$PWD/$venv/bin/python"
+# Examples too: the shared-memory and recording tests run some of them as separate processes.
 cargo build --release --all-targets
-cargo test --release --all-targets -- --test-threads 2 "$@"
+log=target/test-output.log
+status=0
+cargo test --release --lib --bins --tests -- --test-threads 2 "$@" 2>&1 | tee "$log" || status=$?
+# One closing line for the whole suite (cargo prints one per test binary).
+awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+     END { printf "all tests: %d passed, %d failed\n", p, f }' "$log"
+exit "$status"
