@@ -1,6 +1,9 @@
 //! The cylindrical silo: geometry, Janssen saturation of the bin-wall ring pressure in 3D, and
 //! the rotational symmetry of the hopper ring-sector pressures in a centred fill.
 
+#[path = "common/janssen_fit.rs"]
+mod janssen_fit;
+
 use silo_dem::config::{Config, SiloGeometry};
 use silo_dem::measure;
 use silo_dem::scenario::silo::Silo;
@@ -112,30 +115,11 @@ fn cylindrical_bin_wall_pressure_saturates_with_depth() {
             bulk * 9.81 * depth
         );
     }
-    let fit = |lambda: f64| {
-        let shape: Vec<f64> = profile
-            .iter()
-            .map(|(h, _)| 1.0 - (-h / lambda).exp())
-            .collect();
-        let p_sat = profile
-            .iter()
-            .zip(&shape)
-            .map(|((_, p), s)| p * s)
-            .sum::<f64>()
-            / shape.iter().map(|s| s * s).sum::<f64>();
-        let error = profile
-            .iter()
-            .zip(&shape)
-            .map(|((_, p), s)| (p - p_sat * s).powi(2))
-            .sum::<f64>();
-        (error, p_sat)
-    };
-    let (lambda, (error, p_sat)) = (1..400)
-        .map(|k| k as f64 * 0.005)
-        .map(|l| (l, fit(l)))
-        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-        .unwrap();
-    let rms = (error / profile.len() as f64).sqrt();
+    let janssen_fit::JanssenFit {
+        length: lambda,
+        saturation_pressure: p_sat,
+        rms,
+    } = janssen_fit::fit(&profile);
     let deepest = profile
         .iter()
         .cloned()

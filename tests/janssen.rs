@@ -1,6 +1,9 @@
 //! Janssen: in a static filled bin the wall pressure grows with depth and saturates, well
 //! below the hydrostatic value.
 
+#[path = "common/janssen_fit.rs"]
+mod janssen_fit;
+
 use silo_dem::config::Config;
 use silo_dem::measure;
 use silo_dem::scenario::silo::Silo;
@@ -54,30 +57,11 @@ fn bin_wall_pressure_saturates_with_depth() {
         );
     }
     // Janssen fit p = p_sat (1 − exp(−h/λ)), λ by a scan, p_sat by least squares.
-    let fit = |lambda: f64| {
-        let shape: Vec<f64> = profile
-            .iter()
-            .map(|(h, _)| 1.0 - (-h / lambda).exp())
-            .collect();
-        let p_sat = profile
-            .iter()
-            .zip(&shape)
-            .map(|((_, p), s)| p * s)
-            .sum::<f64>()
-            / shape.iter().map(|s| s * s).sum::<f64>();
-        let error = profile
-            .iter()
-            .zip(&shape)
-            .map(|((_, p), s)| (p - p_sat * s).powi(2))
-            .sum::<f64>();
-        (error, p_sat)
-    };
-    let (lambda, (error, p_sat)) = (1..400)
-        .map(|k| k as f64 * 0.005)
-        .map(|l| (l, fit(l)))
-        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-        .unwrap();
-    let rms = (error / profile.len() as f64).sqrt();
+    let janssen_fit::JanssenFit {
+        length: lambda,
+        saturation_pressure: p_sat,
+        rms,
+    } = janssen_fit::fit(&profile);
     let deepest = profile
         .iter()
         .cloned()
