@@ -431,6 +431,10 @@ impl ParameterValue {
     pub fn parse_for(key: &str, ty: ParameterType, text: &str) -> Result<Self, ConfigError> {
         let yaml: serde_yaml::Value =
             serde_yaml::from_str(text).unwrap_or(serde_yaml::Value::String(text.to_string()));
+        // `--set key=` means the empty string for a string key (YAML would read null).
+        if ty == ParameterType::String && yaml.is_null() {
+            return Ok(ParameterValue::String(String::new()));
+        }
         let json = serde_json::to_value(yaml).map_err(|e| ConfigError::Parse {
             what: key.to_string(),
             message: e.to_string(),

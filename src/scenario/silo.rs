@@ -390,6 +390,16 @@ pub fn solver_setup(config: &Config) -> Result<(SolverSettings, MaterialTable), 
     Ok((settings, MaterialTable::single(pp, pw)))
 }
 
+/// The walls a silo needs to find again (both sides name the same wall in the cylinder).
+struct SiloWallIds {
+    left_hopper: u16,
+    right_hopper: u16,
+    left_bin: u16,
+    right_bin: u16,
+    plug: u16,
+    insert: Option<u16>,
+}
+
 impl Silo {
     /// Builds the silo with its particles on a loose lattice, not yet settled.
     pub fn build_unsettled(config: &Config) -> Result<Self, SiloError> {
@@ -430,40 +440,15 @@ impl Silo {
         });
 
         let particles = Self::lattice_fill(config, &layout, insert.map(|_| shape))?;
-        let (settings, materials) = solver_setup(config)?;
-        let world = WorldBuilder::new(settings)
-            .particles(particles)
-            .walls(walls)
-            .materials(materials)
-            .threads(config.solver.threads as usize)
-            .build()?;
-        let initial_mass = world.particles.active_mass();
-        let initial_count = world.particles.active_count() as u64;
-        Ok(Self {
-            config: config.clone(),
-            layout,
-            world,
+        let ids = SiloWallIds {
             left_hopper,
             right_hopper,
             left_bin,
             right_bin,
             plug,
             insert,
-            insert_kinematics: InsertKinematics {
-                current: shape,
-                target: shape,
-                target_enabled: config.insert.enabled,
-                max_translation_speed: config.insert.max_translation_speed_m_per_s,
-                max_angle_rate_deg: config.insert.max_angle_rate_deg_per_s,
-            },
-            discharge: DischargeCount::default(),
-            discharge_start: None,
-            initial_mass,
-            initial_count,
-            fill_top: 0.0,
-            pending_reinsertion: Vec::new(),
-            rng_state: config.seed ^ 0x5EED,
-        })
+        };
+        Self::assemble(config, layout, walls, ids, particles)
     }
 
     /// The cylindrical silo: a cylinder bin (rings from the junction up), a cone-frustum hopper
@@ -534,6 +519,26 @@ impl Silo {
             ))
         });
         let particles = Self::lattice_fill_3d(config, &layout, insert.map(|_| shape))?;
+        let ids = SiloWallIds {
+            left_hopper: hopper,
+            right_hopper: hopper,
+            left_bin: bin,
+            right_bin: bin,
+            plug,
+            insert,
+        };
+        Self::assemble(config, layout, walls, ids, particles)
+    }
+
+    /// The world from walls and particles (checked by the builder), and the silo around it.
+    fn assemble(
+        config: &Config,
+        layout: SiloLayout,
+        walls: WallSet,
+        ids: SiloWallIds,
+        particles: ParticleSet,
+    ) -> Result<Self, SiloError> {
+        let shape = InsertShape::from_config(config);
         let (settings, materials) = solver_setup(config)?;
         let world = WorldBuilder::new(settings)
             .particles(particles)
@@ -547,12 +552,12 @@ impl Silo {
             config: config.clone(),
             layout,
             world,
-            left_hopper: hopper,
-            right_hopper: hopper,
-            left_bin: bin,
-            right_bin: bin,
-            plug,
-            insert,
+            left_hopper: ids.left_hopper,
+            right_hopper: ids.right_hopper,
+            left_bin: ids.left_bin,
+            right_bin: ids.right_bin,
+            plug: ids.plug,
+            insert: ids.insert,
             insert_kinematics: InsertKinematics {
                 current: shape,
                 target: shape,
