@@ -1132,23 +1132,25 @@ impl Config {
         crate::scenario::silo::SiloGeometryCheck::check(self)
     }
 
-    /// The largest particle diameter after scaling.
-    pub fn max_diameter_m(&self) -> f64 {
+    /// The particle diameters after `particles.size_scale`.
+    pub fn scaled_diameters_m(&self) -> Vec<f64> {
         self.particles
             .diameters_m
             .iter()
-            .cloned()
-            .fold(0.0, f64::max)
-            * self.particles.size_scale
+            .map(|d| d * self.particles.size_scale)
+            .collect()
     }
 
+    /// The largest particle diameter after scaling.
+    pub fn max_diameter_m(&self) -> f64 {
+        self.scaled_diameters_m().into_iter().fold(0.0, f64::max)
+    }
+
+    /// The smallest particle diameter after scaling.
     pub fn min_diameter_m(&self) -> f64 {
-        self.particles
-            .diameters_m
-            .iter()
-            .cloned()
+        self.scaled_diameters_m()
+            .into_iter()
             .fold(f64::INFINITY, f64::min)
-            * self.particles.size_scale
     }
 
     /// Slab depth used for pressure in the planar silo.

@@ -483,14 +483,7 @@ impl Run {
                 .map(|(n, s)| (n.to_string(), s))
                 .collect(),
             particle_size_scale: cylindrical.then_some(silo.config.particles.size_scale),
-            particle_diameters_m: cylindrical.then(|| {
-                silo.config
-                    .particles
-                    .diameters_m
-                    .iter()
-                    .map(|d| d * silo.config.particles.size_scale)
-                    .collect()
-            }),
+            particle_diameters_m: cylindrical.then(|| silo.config.scaled_diameters_m()),
             ring_sector_pressure_pa,
             config: silo.config.clone(),
         }

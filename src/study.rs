@@ -880,12 +880,7 @@ pub fn verdicts(cases: &[CaseResult]) -> Vec<Finding> {
 /// with C = 0.6, k = 1.5, φ = 0.82 (packing of the discs in the slab), a the mean disc area
 /// and d the mean diameter. An order-of-magnitude check, not a fit.
 pub fn beverloo_rate(config: &Config) -> Real {
-    let diameters: Vec<Real> = config
-        .particles
-        .diameters_m
-        .iter()
-        .map(|d| d * config.particles.size_scale)
-        .collect();
+    let diameters: Vec<Real> = config.scaled_diameters_m();
     let n = diameters.len().max(1) as Real;
     let d = diameters.iter().sum::<Real>() / n;
     let area = diameters

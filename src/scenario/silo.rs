@@ -586,12 +586,7 @@ impl Silo {
         insert: Option<InsertShape>,
     ) -> Result<ParticleSet, SiloError> {
         let count = config.particles.count as usize;
-        let diameters: Vec<Real> = config
-            .particles
-            .diameters_m
-            .iter()
-            .map(|d| d * config.particles.size_scale)
-            .collect();
+        let diameters: Vec<Real> = config.scaled_diameters_m();
         let largest = diameters.iter().cloned().fold(0.0, Real::max);
         let jitter = 0.02 * largest;
         // Each site moves by up to √3·jitter (x, y and z independently).
@@ -700,12 +695,7 @@ impl Silo {
         insert: Option<InsertShape>,
     ) -> Result<ParticleSet, SiloError> {
         let count = config.particles.count as usize;
-        let diameters: Vec<Real> = config
-            .particles
-            .diameters_m
-            .iter()
-            .map(|d| d * config.particles.size_scale)
-            .collect();
+        let diameters: Vec<Real> = config.scaled_diameters_m();
         let largest = diameters.iter().cloned().fold(0.0, Real::max);
         let jitter = 0.02 * largest;
         // Each site moves by up to √2·jitter (x and z independently): keep that much room.
