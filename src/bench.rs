@@ -38,9 +38,8 @@ fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, Sil
     let rebuilds = world.contacts.rebuilds;
     let particles = world.particles.active_count();
     let clock = Instant::now();
-    for _ in 0..steps {
-        world.step()?;
-    }
+    // Inside the pool once, as a batch of steps is run: no thread hand-off per step.
+    world.in_pool(|world| (0..steps).try_for_each(|_| world.step()))?;
     let seconds = clock.elapsed().as_secs_f64();
     let particle_steps = particles as Real * steps as Real;
     Ok(BenchResult {

@@ -3,11 +3,12 @@
 
 use crate::error::ConfigError;
 use crate::materials::MaterialTable;
-use crate::math::{Real, Vector3};
+use crate::math::{larger, Real, Vector3};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
-use crate::parallel::par_iter_mut;
+use crate::neighbors::DisplacementWatch;
+use crate::parallel::par_chunks_mut;
 use crate::particles::{flags, ParticleSet};
 
 /// Refuse a time step above this fraction of the shortest collision time.
@@ -15,8 +16,41 @@ pub const MAX_STEP_FRACTION: Real = 0.1;
 /// Warn above this fraction.
 pub const WARN_STEP_FRACTION: Real = 0.05;
 
-/// v ← v + ½Δt a, x ← x + Δt v (the first half of the step).
-pub fn kick_and_drift(particles: &mut ParticleSet, dt: Real, planar: bool) {
+/// v ← v + ½Δt a, x ← x + Δt v (the first half of the step). `chunk`: particles per piece
+/// of work when split across threads (`usize::MAX`: one piece). Returns true when a particle
+/// moved beyond `watch` (the neighbour list's skin), checked in the same pass.
+pub fn kick_and_drift(
+    particles: &mut ParticleSet,
+    dt: Real,
+    planar: bool,
+    chunk: usize,
+    watch: Option<DisplacementWatch>,
+) -> bool {
+    if planar {
+        half_step::<true, true>(particles, dt, chunk, watch)
+    } else {
+        half_step::<false, true>(particles, dt, chunk, watch)
+    }
+}
+
+/// v ← v + ½Δt a with the new forces (the second half).
+pub fn kick(particles: &mut ParticleSet, dt: Real, planar: bool, chunk: usize) {
+    if planar {
+        half_step::<true, false>(particles, dt, chunk, None);
+    } else {
+        half_step::<false, false>(particles, dt, chunk, None);
+    }
+}
+
+/// Half a kick, then a drift if `DRIFT`. Monomorphised per mode, and run over chunks whose
+/// arrays are all sliced to one length first, so that the inner loop has no mode tests and no
+/// bounds checks.
+fn half_step<const PLANAR: bool, const DRIFT: bool>(
+    particles: &mut ParticleSet,
+    dt: Real,
+    chunk: usize,
+    watch: Option<DisplacementWatch>,
+) -> bool {
     let half = 0.5 * dt;
     let ParticleSet {
         position,
@@ -29,53 +63,90 @@ pub fn kick_and_drift(particles: &mut ParticleSet, dt: Real, planar: bool) {
         flags: state,
         ..
     } = particles;
-    par_iter_mut!(position)
-        .zip(par_iter_mut!(velocity))
-        .zip(par_iter_mut!(angular_velocity))
+    let (force, torque, inverse_mass, inverse_inertia, state) = (
+        force.as_slice(),
+        torque.as_slice(),
+        inverse_mass.as_slice(),
+        inverse_inertia.as_slice(),
+        state.as_slice(),
+    );
+    let chunk = chunk.max(1);
+    let moved = par_chunks_mut!(position, chunk)
+        .zip(par_chunks_mut!(velocity, chunk))
+        .zip(par_chunks_mut!(angular_velocity, chunk))
         .enumerate()
-        .for_each(|(i, ((x, v), w))| {
-            if state[i] & flags::ACTIVE == 0 {
-                return;
+        .map(|(c, ((x, v), w))| {
+            let start = c * chunk;
+            let len = x.len();
+            let range = start..start + len;
+            let (v, w) = (&mut v[..len], &mut w[..len]);
+            let (f, t, inv_m, inv_i, state) = (
+                &force[range.clone()],
+                &torque[range.clone()],
+                &inverse_mass[range.clone()],
+                &inverse_inertia[range.clone()],
+                &state[range.clone()],
+            );
+            // Two loops, so that the unwatched one carries no test for the watch.
+            match &watch {
+                Some(watch) if DRIFT => {
+                    let reference = &watch.reference[range][..len];
+                    let mut largest_sq: Real = 0.0;
+                    for k in 0..len {
+                        if state[k] & flags::ACTIVE != 0 {
+                            let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
+                            advance::<PLANAR, DRIFT>(
+                                &mut x[k], &mut v[k], &mut w[k], &f[k], &t[k], a, alpha, dt,
+                            );
+                            largest_sq = larger(largest_sq, (x[k] - reference[k]).norm_squared());
+                        }
+                    }
+                    largest_sq > watch.limit_sq
+                }
+                _ => {
+                    for k in 0..len {
+                        if state[k] & flags::ACTIVE != 0 {
+                            let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
+                            advance::<PLANAR, DRIFT>(
+                                &mut x[k], &mut v[k], &mut w[k], &f[k], &t[k], a, alpha, dt,
+                            );
+                        }
+                    }
+                    false
+                }
             }
-            *v += force[i] * (half * inverse_mass[i]);
-            *w += torque[i] * (half * inverse_inertia[i]);
-            if planar {
-                v.y = 0.0;
-                w.x = 0.0;
-                w.z = 0.0;
-            }
-            *x += *v * dt;
-        });
+        })
+        // A count, not `any`: `any` may stop early and leave chunks undrifted.
+        .filter(|&moved| moved)
+        .count();
+    moved > 0
 }
 
-/// v ← v + ½Δt a with the new forces (the second half).
-pub fn kick(particles: &mut ParticleSet, dt: Real, planar: bool) {
-    let half = 0.5 * dt;
-    let ParticleSet {
-        velocity,
-        angular_velocity,
-        force,
-        torque,
-        inverse_mass,
-        inverse_inertia,
-        flags: state,
-        ..
-    } = particles;
-    par_iter_mut!(velocity)
-        .zip(par_iter_mut!(angular_velocity))
-        .enumerate()
-        .for_each(|(i, (v, w))| {
-            if state[i] & flags::ACTIVE == 0 {
-                return;
-            }
-            *v += force[i] * (half * inverse_mass[i]);
-            *w += torque[i] * (half * inverse_inertia[i]);
-            if planar {
-                v.y = 0.0;
-                w.x = 0.0;
-                w.z = 0.0;
-            }
-        });
+/// Half a kick of one particle with accelerations `a`·f and `alpha`·t, then the drift.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn advance<const PLANAR: bool, const DRIFT: bool>(
+    x: &mut Vector3,
+    v: &mut Vector3,
+    w: &mut Vector3,
+    f: &Vector3,
+    t: &Vector3,
+    a: Real,
+    alpha: Real,
+    dt: Real,
+) {
+    if PLANAR {
+        v.x += f.x * a;
+        v.z += f.z * a;
+        v.y = 0.0;
+        *w = Vector3::new(0.0, w.y + t.y * alpha, 0.0);
+    } else {
+        *v += f * a;
+        *w += t * alpha;
+    }
+    if DRIFT {
+        *x += *v * dt;
+    }
 }
 
 /// Projects the state onto the x–z plane (LAMMPS `enforce2d`).

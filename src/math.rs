@@ -21,3 +21,25 @@ pub fn normalize_or_zero(v: Vector3) -> Vector3 {
         Vector3::zeros()
     }
 }
+
+/// The larger of two values for the hot loops: one `maxsd`, where `f64::max` spends several
+/// instructions on NaN rules (NaNs are caught separately, by [`all_finite`]).
+#[inline(always)]
+pub fn larger(a: Real, b: Real) -> Real {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// True when every component of every vector is finite: x·0 is 0 for finite x and NaN for
+/// ±∞ or NaN, so one sum of products answers for all of them.
+#[inline(always)]
+pub fn all_finite(vectors: &[&Vector3]) -> bool {
+    let mut zero = 0.0;
+    for v in vectors {
+        zero += v.x * 0.0 + v.y * 0.0 + v.z * 0.0;
+    }
+    zero == 0.0
+}

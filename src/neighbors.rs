@@ -51,6 +51,13 @@ pub struct ContactSet {
     pub rebuilds: u64,
 }
 
+/// Positions at the last rebuild and how far from them a particle may move.
+#[derive(Clone, Copy, Debug)]
+pub struct DisplacementWatch<'a> {
+    pub reference: &'a [Vector3],
+    pub limit_sq: Real,
+}
+
 /// Scratch of the rebuild (not state).
 #[derive(Debug, Default)]
 pub struct NeighborScratch {
@@ -77,22 +84,18 @@ impl ContactSet {
         self.first.len()
     }
 
-    /// True when some particle moved more than half the skin since the last rebuild.
-    pub fn needs_rebuild(&self, particles: &ParticleSet) -> bool {
-        if !self.valid || self.reference_position.len() != particles.len() {
-            return true;
+    /// What the drift must watch for the list to stay valid: each active particle's
+    /// displacement since the last rebuild against half the skin less the walls' motion.
+    /// None when the list must be rebuilt anyway.
+    pub fn displacement_watch(&self, particles: usize) -> Option<DisplacementWatch<'_>> {
+        if !self.valid || self.reference_position.len() != particles {
+            return None;
         }
-        let half_skin = 0.5 * self.skin;
-        let budget = half_skin - self.wall_motion;
-        if budget <= 0.0 {
-            return true;
-        }
-        let limit_sq = budget * budget;
-        let moved = |i: usize| {
-            (particles.position[i] - self.reference_position[i]).norm_squared() > limit_sq
-        };
-        (0..particles.len())
-            .any(|i| particles.flags[i] & crate::particles::flags::ACTIVE != 0 && moved(i))
+        let budget = 0.5 * self.skin - self.wall_motion;
+        (budget > 0.0).then_some(DisplacementWatch {
+            reference: &self.reference_position,
+            limit_sq: budget * budget,
+        })
     }
 
     /// Rebuilds the pair and wall lists, carrying tangential history over.

@@ -2,25 +2,11 @@
 //! writes only to its own element, so results do not depend on the thread count.
 
 /// Callers import `rayon::prelude::*` under the feature.
-/// `par_iter_mut!(v)`: a rayon parallel iterator over `&mut v[..]`, or a serial one.
-#[cfg(feature = "parallel")]
-macro_rules! par_iter_mut {
-    ($v:expr) => {
-        $v.par_iter_mut().with_min_len(256)
-    };
-}
-#[cfg(not(feature = "parallel"))]
-macro_rules! par_iter_mut {
-    ($v:expr) => {
-        $v.iter_mut()
-    };
-}
-
-/// `par_chunks_mut!(v, n)`: parallel iterator over chunks of `n`.
+/// `par_chunks_mut!(v, n)`: a parallel iterator over chunks of `n` elements, or a serial one.
 #[cfg(feature = "parallel")]
 macro_rules! par_chunks_mut {
     ($v:expr, $n:expr) => {
-        $v.par_chunks_mut($n).with_min_len(256)
+        $v.par_chunks_mut($n)
     };
 }
 #[cfg(not(feature = "parallel"))]
@@ -31,13 +17,17 @@ macro_rules! par_chunks_mut {
 }
 
 pub(crate) use par_chunks_mut;
-pub(crate) use par_iter_mut;
 
-/// Runs `f` on a pool of `threads` workers (0 = all cores), or inline without the feature.
-#[derive(Debug, Default)]
+/// Elements per piece when a loop is split across threads.
+const PARALLEL_CHUNK: usize = 256;
+
+/// Runs the step on a pool of `threads` workers (0 = all cores), or inline on the calling
+/// thread for one worker (then loops are never split, so the pool is not involved at all and
+/// no thread hand-off is paid per step).
+#[derive(Clone, Debug, Default)]
 pub struct WorkerPool {
     #[cfg(feature = "parallel")]
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     threads: usize,
 }
 
@@ -45,11 +35,23 @@ impl WorkerPool {
     pub fn new(threads: usize) -> Self {
         #[cfg(feature = "parallel")]
         {
+            let threads = if threads == 0 {
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            } else {
+                threads
+            };
+            if threads <= 1 {
+                return Self {
+                    pool: None,
+                    threads: 1,
+                };
+            }
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .thread_name(|i| format!("silo-dem-solver-{i}"))
                 .build()
-                .ok();
+                .ok()
+                .map(std::sync::Arc::new);
             let threads = pool.as_ref().map_or(1, |p| p.current_num_threads());
             Self { pool, threads }
         }
@@ -64,10 +66,23 @@ impl WorkerPool {
         self.threads.max(1)
     }
 
+    /// Elements per piece of the chunked loops: one piece (never split) with one worker.
+    pub fn chunk(&self) -> usize {
+        if self.threads() <= 1 {
+            usize::MAX
+        } else {
+            PARALLEL_CHUNK
+        }
+    }
+
+    /// Runs `f` inside the pool (inline with one worker, or when already on one of its
+    /// threads, as inside [`WorkerPool::install`] around a batch of steps).
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
         #[cfg(feature = "parallel")]
         if let Some(pool) = &self.pool {
-            return pool.install(f);
+            if pool.current_thread_index().is_none() {
+                return pool.install(f);
+            }
         }
         f()
     }

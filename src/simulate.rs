@@ -738,7 +738,7 @@ impl Progress {
 pub fn simulate(
     config: &Config,
     options: &SimulateOptions,
-    on_telemetry: impl FnMut(&Telemetry, &Run),
+    on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
 ) -> Result<Summary, SimulateError> {
     simulate_with(config, options, on_telemetry, |_| true)
 }
@@ -749,8 +749,8 @@ pub fn simulate(
 pub fn simulate_with(
     config: &Config,
     options: &SimulateOptions,
-    mut on_telemetry: impl FnMut(&Telemetry, &Run),
-    mut before_step: impl FnMut(&mut Run) -> bool,
+    mut on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
+    mut before_step: impl FnMut(&mut Run) -> bool + Send,
 ) -> Result<Summary, SimulateError> {
     let mut progress = Progress::new(options.progress);
     let max_fill = config.fill.max_settle_time_s;
@@ -768,42 +768,46 @@ pub fn simulate_with(
     let vtk_interval = options
         .vtk_every
         .map(|s| ((s / config.time_step_s).round() as u64).max(1));
-    let mut clogged = false;
     if let (Some(dir), Some(_)) = (&options.out_dir, vtk_interval) {
         std::fs::create_dir_all(dir.join("vtk")).map_err(output_error(dir))?;
     }
-    let mut vtk_count = 0;
-    while run.silo.discharge_time() < limit {
-        if !before_step(&mut run) {
-            log::info!(
-                "stopped at t = {:.3} s of discharge",
-                run.silo.discharge_time()
-            );
-            break;
-        }
-        if let Some(telemetry) = run.step()? {
-            on_telemetry(&telemetry, &run);
-            let detail = format!(
-                "{} discharged, {} in silo",
-                telemetry.discharge.cumulative_particles, telemetry.discharge.particles_in_silo
-            );
-            progress.update("discharge", run.silo.discharge_time(), Some(limit), &detail);
-            let (done, jammed) = run.finished();
-            if done && options.duration.is_none() {
-                clogged = jammed;
-                break;
+    // The whole discharge loop runs inside the solver's worker pool: with two or more
+    // workers that saves a thread hand-off on every step.
+    let pool = run.silo.world.pool();
+    let clogged = pool.install(|| -> Result<bool, SimulateError> {
+        let mut vtk_count = 0;
+        while run.silo.discharge_time() < limit {
+            if !before_step(&mut run) {
+                log::info!(
+                    "stopped at t = {:.3} s of discharge",
+                    run.silo.discharge_time()
+                );
+                return Ok(false);
+            }
+            if let Some(telemetry) = run.step()? {
+                on_telemetry(&telemetry, &run);
+                let detail = format!(
+                    "{} discharged, {} in silo",
+                    telemetry.discharge.cumulative_particles, telemetry.discharge.particles_in_silo
+                );
+                progress.update("discharge", run.silo.discharge_time(), Some(limit), &detail);
+                let (done, jammed) = run.finished();
+                if done && options.duration.is_none() {
+                    return Ok(jammed);
+                }
+            }
+            if let (Some(dir), Some(every)) = (&options.out_dir, vtk_interval) {
+                if run.silo.world.step_count % every == 0 {
+                    run.write_vtk(
+                        &dir.join("vtk")
+                            .join(format!("particles_{vtk_count:05}.vtk")),
+                    )?;
+                    vtk_count += 1;
+                }
             }
         }
-        if let (Some(dir), Some(every)) = (&options.out_dir, vtk_interval) {
-            if run.silo.world.step_count % every == 0 {
-                run.write_vtk(
-                    &dir.join("vtk")
-                        .join(format!("particles_{vtk_count:05}.vtk")),
-                )?;
-                vtk_count += 1;
-            }
-        }
-    }
+        Ok(false)
+    })?;
     progress.finish();
     let summary = run.summary(clogged);
     if let Some(dir) = &options.out_dir {

@@ -5,16 +5,16 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{self, ContactKinematics};
+use crate::contact::{self, ContactKinematics, ContactVector, Planar, Space, Space3};
 use crate::error::{CheckpointError, ConfigError, StepError};
 use crate::integrator;
 use crate::materials::{ElasticLaw, MaterialTable};
-use crate::math::{Real, Vector3};
+use crate::math::{all_finite, larger, Real, Vector3};
 use crate::neighbors::{ContactSet, NeighborScratch, MAX_WALL_CONTACTS};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
-use crate::parallel::{par_chunks_mut, par_iter_mut, WorkerPool};
+use crate::parallel::{par_chunks_mut, WorkerPool};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
 
@@ -49,8 +49,8 @@ impl Default for SolverSettings {
 /// The stages of one step, in order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
-    KickDrift,
     MoveWalls,
+    KickDrift,
     Neighbors,
     PairForces,
     ParticleForces,
@@ -61,8 +61,8 @@ pub enum Stage {
 
 impl Stage {
     pub const ALL: [Stage; 8] = [
-        Stage::KickDrift,
         Stage::MoveWalls,
+        Stage::KickDrift,
         Stage::Neighbors,
         Stage::PairForces,
         Stage::ParticleForces,
@@ -107,12 +107,25 @@ impl StageTimings {
 
 /// Per-pair result of the pair stage, gathered per particle in a fixed order afterwards
 /// (which keeps the sums independent of the thread count).
-#[derive(Clone, Copy, Debug, Default)]
-struct PairOutput {
-    force: Vector3,
-    torque_first: Vector3,
-    torque_second: Vector3,
-    overlap_fraction: Real,
+#[derive(Clone, Copy, Debug)]
+struct PairOutput<S: Space> {
+    force: S::Linear,
+    torque_first: S::Angular,
+    torque_second: S::Angular,
+    /// Overlap (m); divided by the radius per particle in the gather, which gives the same
+    /// worst overlap / smaller radius as a division per pair.
+    overlap: Real,
+}
+
+impl<S: Space> Default for PairOutput<S> {
+    fn default() -> Self {
+        Self {
+            force: S::Linear::zeros(),
+            torque_first: S::Angular::zeros(),
+            torque_second: S::Angular::zeros(),
+            overlap: 0.0,
+        }
+    }
 }
 
 /// Scratch of the step: buffers, the worker pool and the stage timers.
@@ -120,7 +133,9 @@ struct PairOutput {
 pub struct Pipeline {
     pool: WorkerPool,
     neighbor_scratch: NeighborScratch,
-    pair_output: Vec<PairOutput>,
+    pair_output: Vec<PairOutput<Space3>>,
+    /// The same in planar mode: half the size, and half the arithmetic to fill.
+    planar_output: Vec<PairOutput<Planar>>,
     /// Worst overlap fraction of each particle this step (NaN: non-finite force).
     health: Vec<Real>,
     pub timings: StageTimings,
@@ -238,20 +253,289 @@ pub struct World {
     pipeline: Pipeline,
 }
 
+/// The pair stage: the contact law on every listed pair, in space `S`, results to `outputs`.
+fn pair_stage<S: Space>(
+    particles: &ParticleSet,
+    contacts: &mut ContactSet,
+    materials: &MaterialTable,
+    dt: Real,
+    chunk: usize,
+    outputs: &mut Vec<PairOutput<S>>,
+) {
+    outputs.resize(contacts.pair_count(), PairOutput::default());
+    let ParticleSet {
+        position,
+        velocity,
+        angular_velocity,
+        radius,
+        mass,
+        material,
+        ..
+    } = particles;
+    // Slices, not Vecs, in the closures: (pointer, length) pairs the optimiser can keep in
+    // registers across the loop.
+    let (position, velocity, angular_velocity, radius, mass, material) = (
+        position.as_slice(),
+        velocity.as_slice(),
+        angular_velocity.as_slice(),
+        radius.as_slice(),
+        mass.as_slice(),
+        material.as_slice(),
+    );
+    let ContactSet {
+        first,
+        second,
+        spring,
+        ..
+    } = contacts;
+    let (first, second) = (first.as_slice(), second.as_slice());
+    let chunk = chunk.max(1);
+    par_chunks_mut!(spring, chunk)
+        .zip(par_chunks_mut!(outputs, chunk))
+        .enumerate()
+        .for_each(|(c, (springs, outputs))| {
+            let start = c * chunk;
+            let len = springs.len();
+            let (outputs, first, second) = (
+                &mut outputs[..len],
+                &first[start..start + len],
+                &second[start..start + len],
+            );
+            for k in 0..len {
+                let (i, j) = (first[k] as usize, second[k] as usize);
+                let offset = S::linear(&position[i]) - S::linear(&position[j]);
+                let reach = radius[i] + radius[j];
+                let distance_sq = offset.norm_squared();
+                if distance_sq >= reach * reach {
+                    springs[k] = Vector3::zeros();
+                    outputs[k] = PairOutput::default();
+                    continue;
+                }
+                // One root and one division give both the distance and the unit normal.
+                let (distance, normal) = if distance_sq > 0.0 {
+                    let inverse_distance = 1.0 / distance_sq.sqrt();
+                    (distance_sq * inverse_distance, offset * inverse_distance)
+                } else {
+                    (0.0, S::fallback_normal())
+                };
+                let overlap = reach - distance;
+                // Lever arms to the contact point, which sits in the middle of the overlap.
+                let lever_i = radius[i] - 0.5 * overlap;
+                let lever_j = radius[j] - 0.5 * overlap;
+                let (spin_i, spin_j) = (
+                    S::angular(&angular_velocity[i]),
+                    S::angular(&angular_velocity[j]),
+                );
+                let relative_velocity = S::linear(&velocity[i])
+                    - S::linear(&velocity[j])
+                    - S::spin_velocity(spin_i * lever_i + spin_j * lever_j, normal);
+                let law = materials.particle_pair(material[i], material[j]);
+                let kinematics = ContactKinematics::<S> {
+                    normal,
+                    overlap,
+                    relative_velocity,
+                    relative_angular_velocity: spin_i - spin_j,
+                    effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
+                    effective_radius: radius[i] * radius[j] / reach,
+                };
+                let mut history = S::linear(&springs[k]);
+                let result = contact::evaluate(law, &kinematics, &mut history, dt);
+                springs[k] = S::linear_to_3d(history);
+                // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would
+                // be a moment about the origin): the tangential force acts at the contact
+                // point.
+                let arm = S::moment(normal, result.tangential_force);
+                outputs[k] = PairOutput {
+                    force: result.force,
+                    torque_first: -(arm * lever_i) + result.rolling_torque,
+                    torque_second: -(arm * lever_j) - result.rolling_torque,
+                    overlap,
+                };
+            }
+        });
+}
+
+/// The particle stage: each particle gathers its pair results in a fixed order (so the sums do
+/// not depend on the thread count), adds its wall contacts and gravity.
+struct ParticleStage<'a> {
+    walls: &'a WallSet,
+    materials: &'a MaterialTable,
+    gravity: Vector3,
+    dt: Real,
+    chunk: usize,
+}
+
+impl ParticleStage<'_> {
+    fn run<S: Space>(
+        &self,
+        particles: &mut ParticleSet,
+        contacts: &mut ContactSet,
+        pair_output: &[PairOutput<S>],
+        health: &mut Vec<Real>,
+    ) {
+        let ParticleStage {
+            walls,
+            materials,
+            gravity,
+            dt,
+            chunk,
+        } = *self;
+        health.resize(particles.len(), 0.0);
+        let ParticleSet {
+            position,
+            velocity,
+            angular_velocity,
+            force,
+            torque,
+            radius,
+            mass,
+            material,
+            flags: state,
+            ..
+        } = particles;
+        let (position, velocity, angular_velocity, radius, mass, material, state) = (
+            position.as_slice(),
+            velocity.as_slice(),
+            angular_velocity.as_slice(),
+            radius.as_slice(),
+            mass.as_slice(),
+            material.as_slice(),
+            state.as_slice(),
+        );
+        let ContactSet {
+            first_offsets,
+            second_offsets,
+            second_pairs,
+            wall_count,
+            wall_contacts,
+            ..
+        } = contacts;
+        let (first_offsets, second_offsets, second_pairs, wall_count) = (
+            first_offsets.as_slice(),
+            second_offsets.as_slice(),
+            second_pairs.as_slice(),
+            wall_count.as_slice(),
+        );
+        let chunk = chunk.max(1);
+        let wall_chunk = MAX_WALL_CONTACTS * chunk.min(usize::MAX / MAX_WALL_CONTACTS);
+        par_chunks_mut!(force, chunk)
+            .zip(par_chunks_mut!(torque, chunk))
+            .zip(par_chunks_mut!(wall_contacts, wall_chunk))
+            .zip(par_chunks_mut!(health, chunk))
+            .enumerate()
+            .for_each(|(c, (((forces, torques), wall_slots), health))| {
+                let start = c * chunk;
+                let len = forces.len();
+                let (torques, health) = (&mut torques[..len], &mut health[..len]);
+                for k in 0..len {
+                    let i = start + k;
+                    if state[i] & flags::ACTIVE == 0 {
+                        forces[k] = Vector3::zeros();
+                        torques[k] = Vector3::zeros();
+                        health[k] = 0.0;
+                        continue;
+                    }
+                    let mut total_force = S::linear(&(gravity * mass[i]));
+                    let mut total_torque = S::Angular::zeros();
+                    let mut worst_overlap: Real = 0.0;
+                    let own = first_offsets[i] as usize..first_offsets[i + 1] as usize;
+                    for out in &pair_output[own] {
+                        total_force += out.force;
+                        total_torque += out.torque_first;
+                        worst_overlap = larger(worst_overlap, out.overlap);
+                    }
+                    let other = second_offsets[i] as usize..second_offsets[i + 1] as usize;
+                    for &pair in &second_pairs[other] {
+                        let out = &pair_output[pair as usize];
+                        total_force -= out.force;
+                        total_torque += out.torque_second;
+                        worst_overlap = larger(worst_overlap, out.overlap);
+                    }
+                    // Wall contacts are few: evaluated in 3D, then brought into the space
+                    // (in planar mode that drops the y force and x, z torques the
+                    // integrator would ignore anyway).
+                    let slots = &mut wall_slots[k * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
+                    for slot in slots {
+                        let wall = &walls.walls[slot.wall as usize];
+                        let hit = if wall.enabled {
+                            wall.geometry.closest_point(&position[i], radius[i])
+                        } else {
+                            None
+                        };
+                        let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
+                            slot.in_contact = false;
+                            slot.spring = Vector3::zeros();
+                            slot.force = Vector3::zeros();
+                            slot.normal_force = 0.0;
+                            continue;
+                        };
+                        let overlap = radius[i] - hit.distance;
+                        let lever = hit.distance.max(0.0);
+                        let wall_velocity =
+                            wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
+                        let relative_velocity = velocity[i]
+                            - wall_velocity
+                            - (angular_velocity[i] * lever).cross(&hit.normal);
+                        let kinematics = ContactKinematics::<Space3> {
+                            normal: hit.normal,
+                            overlap,
+                            relative_velocity,
+                            relative_angular_velocity: angular_velocity[i],
+                            effective_mass: mass[i],
+                            effective_radius: radius[i],
+                        };
+                        let law = materials.wall_pair(material[i], wall.material);
+                        let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
+                        total_force += S::linear(&result.force);
+                        total_torque += S::angular(
+                            &(-hit.normal.cross(&result.tangential_force) * lever
+                                + result.rolling_torque),
+                        );
+                        worst_overlap = larger(worst_overlap, overlap);
+                        slot.in_contact = true;
+                        slot.segment = hit.segment;
+                        slot.force = result.force;
+                        slot.normal_force = result.normal_force;
+                    }
+                    let total_force = S::linear_to_3d(total_force);
+                    health[k] = if all_finite(&[&total_force, &position[i]]) {
+                        worst_overlap / radius[i]
+                    } else {
+                        Real::NAN
+                    };
+                    forces[k] = total_force;
+                    torques[k] = S::angular_to_3d(total_torque);
+                }
+            });
+    }
+}
+
 const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM1";
 
 impl World {
     /// Advances by one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
-        let pool = std::mem::take(&mut self.pipeline.pool);
-        let result = pool.install(|| self.step_stages());
-        self.pipeline.pool = pool;
-        result
+        let pool = self.pipeline.pool.clone();
+        pool.install(|| self.step_stages())
+    }
+
+    /// The worker pool (a handle: clones share the threads), for callers that run a loop of
+    /// steps inside it with [`WorkerPool::install`].
+    pub(crate) fn pool(&self) -> WorkerPool {
+        self.pipeline.pool.clone()
+    }
+
+    /// Runs `f` with the worker pool entered once: the steps inside pay no per-step thread
+    /// hand-off (a few µs each with two or more workers).
+    pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut World) -> R + Send) -> R {
+        let pool = self.pipeline.pool.clone();
+        pool.install(|| f(self))
     }
 
     fn step_stages(&mut self) -> Result<(), StepError> {
         let dt = self.settings.time_step;
         let planar = self.settings.planar;
+        let chunk = self.pipeline.pool.chunk();
         let mut clock = Instant::now();
         let mut lap = |timings: &mut StageTimings, stage: Stage| {
             let now = Instant::now();
@@ -260,14 +544,17 @@ impl World {
         };
         let mut timings = std::mem::take(&mut self.pipeline.timings);
 
-        integrator::kick_and_drift(&mut self.particles, dt, planar);
-        lap(&mut timings, Stage::KickDrift);
-
+        // Walls first, so that the drift can check every particle against what is left of
+        // the skin in the same pass.
         self.move_walls(dt);
         lap(&mut timings, Stage::MoveWalls);
 
-        let rebuild = self.contacts.needs_rebuild(&self.particles);
-        if rebuild {
+        let watch = self.contacts.displacement_watch(self.particles.len());
+        let must_rebuild = watch.is_none();
+        let moved = integrator::kick_and_drift(&mut self.particles, dt, planar, chunk, watch);
+        lap(&mut timings, Stage::KickDrift);
+
+        if must_rebuild || moved {
             self.contacts.rebuild(
                 &self.particles,
                 &self.walls,
@@ -287,7 +574,7 @@ impl World {
         self.tally_walls();
         lap(&mut timings, Stage::WallTally);
 
-        integrator::kick(&mut self.particles, dt, planar);
+        integrator::kick(&mut self.particles, dt, planar, chunk);
         lap(&mut timings, Stage::Kick);
 
         let checked = self.check_health();
@@ -327,208 +614,35 @@ impl World {
 
     fn pair_forces(&mut self) {
         let dt = self.settings.time_step;
-        let pairs = self.contacts.pair_count();
-        self.pipeline
-            .pair_output
-            .resize(pairs, PairOutput::default());
-        let ParticleSet {
-            position,
-            velocity,
-            angular_velocity,
-            radius,
-            mass,
-            material,
-            ..
-        } = &self.particles;
-        // Slices, not Vecs, in the closures: (pointer, length) pairs the optimiser can keep in
-        // registers across the loop.
-        let (position, velocity, angular_velocity, radius, mass, material) = (
-            position.as_slice(),
-            velocity.as_slice(),
-            angular_velocity.as_slice(),
-            radius.as_slice(),
-            mass.as_slice(),
-            material.as_slice(),
-        );
-        let ContactSet {
-            first,
-            second,
-            spring,
-            ..
-        } = &mut self.contacts;
-        let (first, second) = (first.as_slice(), second.as_slice());
-        let materials = &self.materials;
-        par_iter_mut!(spring)
-            .zip(par_iter_mut!(self.pipeline.pair_output))
-            .enumerate()
-            .for_each(|(k, (spring, out))| {
-                let i = first[k] as usize;
-                let j = second[k] as usize;
-                let offset = position[i] - position[j];
-                let reach = radius[i] + radius[j];
-                let distance_sq = offset.norm_squared();
-                if distance_sq >= reach * reach {
-                    *spring = Vector3::zeros();
-                    *out = PairOutput::default();
-                    return;
-                }
-                let distance = distance_sq.sqrt();
-                let normal = if distance > 0.0 {
-                    offset / distance
-                } else {
-                    Vector3::z()
-                };
-                let overlap = reach - distance;
-                // Lever arms to the contact point, which sits in the middle of the overlap.
-                let lever_i = radius[i] - 0.5 * overlap;
-                let lever_j = radius[j] - 0.5 * overlap;
-                let relative_velocity = velocity[i]
-                    - velocity[j]
-                    - (angular_velocity[i] * lever_i + angular_velocity[j] * lever_j)
-                        .cross(&normal);
-                let kinematics = ContactKinematics {
-                    normal,
-                    overlap,
-                    relative_velocity,
-                    relative_angular_velocity: angular_velocity[i] - angular_velocity[j],
-                    effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
-                    effective_radius: radius[i] * radius[j] / (radius[i] + radius[j]),
-                };
-                let law = materials.particle_pair(material[i], material[j]);
-                let result = contact::evaluate(law, &kinematics, spring, dt);
-                // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would be
-                // a moment about the origin): the tangential force acts at the contact point.
-                let arm = normal.cross(&result.tangential_force);
-                *out = PairOutput {
-                    force: result.force,
-                    torque_first: -arm * lever_i + result.rolling_torque,
-                    torque_second: -arm * lever_j - result.rolling_torque,
-                    overlap_fraction: overlap / radius[i].min(radius[j]),
-                };
-            });
+        let chunk = self.pipeline.pool.chunk();
+        let (particles, contacts, materials) =
+            (&self.particles, &mut self.contacts, &self.materials);
+        if self.settings.planar {
+            let outputs = &mut self.pipeline.planar_output;
+            pair_stage::<Planar>(particles, contacts, materials, dt, chunk, outputs);
+        } else {
+            let outputs = &mut self.pipeline.pair_output;
+            pair_stage::<Space3>(particles, contacts, materials, dt, chunk, outputs);
+        }
     }
 
     /// Gathers pair forces per particle in a fixed order, adds wall contacts and gravity.
     fn particle_forces(&mut self) {
-        let dt = self.settings.time_step;
-        let gravity = self.settings.gravity;
-        let n = self.particles.len();
-        self.pipeline.health.resize(n, 0.0);
-        let ParticleSet {
-            position,
-            velocity,
-            angular_velocity,
-            force,
-            torque,
-            radius,
-            mass,
-            material,
-            flags: state,
-            ..
-        } = &mut self.particles;
-        let (position, velocity, angular_velocity, radius, mass, material, state) = (
-            position.as_slice(),
-            velocity.as_slice(),
-            angular_velocity.as_slice(),
-            radius.as_slice(),
-            mass.as_slice(),
-            material.as_slice(),
-            state.as_slice(),
-        );
-        let ContactSet {
-            first_offsets,
-            second_offsets,
-            second_pairs,
-            wall_count,
-            wall_contacts,
-            ..
-        } = &mut self.contacts;
-        let (first_offsets, second_offsets, second_pairs, wall_count) = (
-            first_offsets.as_slice(),
-            second_offsets.as_slice(),
-            second_pairs.as_slice(),
-            wall_count.as_slice(),
-        );
-        let pair_output = self.pipeline.pair_output.as_slice();
-        let walls = &self.walls;
-        let materials = &self.materials;
-        par_iter_mut!(force)
-            .zip(par_iter_mut!(torque))
-            .zip(par_chunks_mut!(wall_contacts, MAX_WALL_CONTACTS))
-            .zip(par_iter_mut!(self.pipeline.health))
-            .enumerate()
-            .for_each(|(i, (((f, t), wall_slots), health))| {
-                if state[i] & flags::ACTIVE == 0 {
-                    *f = Vector3::zeros();
-                    *t = Vector3::zeros();
-                    *health = 0.0;
-                    return;
-                }
-                let mut total_force = gravity * mass[i];
-                let mut total_torque = Vector3::zeros();
-                let mut worst: Real = 0.0;
-                for out in &pair_output[first_offsets[i] as usize..first_offsets[i + 1] as usize] {
-                    total_force += out.force;
-                    total_torque += out.torque_first;
-                    worst = worst.max(out.overlap_fraction);
-                }
-                for &k in &second_pairs[second_offsets[i] as usize..second_offsets[i + 1] as usize]
-                {
-                    let out = &pair_output[k as usize];
-                    total_force -= out.force;
-                    total_torque += out.torque_second;
-                    worst = worst.max(out.overlap_fraction);
-                }
-                for slot in &mut wall_slots[..wall_count[i] as usize] {
-                    let wall = &walls.walls[slot.wall as usize];
-                    let hit = if wall.enabled {
-                        wall.geometry.closest_point(&position[i], radius[i])
-                    } else {
-                        None
-                    };
-                    let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
-                        slot.in_contact = false;
-                        slot.spring = Vector3::zeros();
-                        slot.force = Vector3::zeros();
-                        slot.normal_force = 0.0;
-                        continue;
-                    };
-                    let overlap = radius[i] - hit.distance;
-                    let lever = hit.distance.max(0.0);
-                    let wall_velocity =
-                        wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
-                    let relative_velocity = velocity[i]
-                        - wall_velocity
-                        - (angular_velocity[i] * lever).cross(&hit.normal);
-                    let kinematics = ContactKinematics {
-                        normal: hit.normal,
-                        overlap,
-                        relative_velocity,
-                        relative_angular_velocity: angular_velocity[i],
-                        effective_mass: mass[i],
-                        effective_radius: radius[i],
-                    };
-                    let law = materials.wall_pair(material[i], wall.material);
-                    let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
-                    total_force += result.force;
-                    total_torque +=
-                        -hit.normal.cross(&result.tangential_force) * lever + result.rolling_torque;
-                    worst = worst.max(overlap / radius[i]);
-                    slot.in_contact = true;
-                    slot.segment = hit.segment;
-                    slot.force = result.force;
-                    slot.normal_force = result.normal_force;
-                }
-                *health = if total_force.iter().all(|x| x.is_finite())
-                    && position[i].iter().all(|x| x.is_finite())
-                {
-                    worst
-                } else {
-                    Real::NAN
-                };
-                *f = total_force;
-                *t = total_torque;
-            });
+        let stage = ParticleStage {
+            walls: &self.walls,
+            materials: &self.materials,
+            gravity: self.settings.gravity,
+            dt: self.settings.time_step,
+            chunk: self.pipeline.pool.chunk(),
+        };
+        let health = &mut self.pipeline.health;
+        if self.settings.planar {
+            let outputs = &self.pipeline.planar_output;
+            stage.run::<Planar>(&mut self.particles, &mut self.contacts, outputs, health);
+        } else {
+            let outputs = &self.pipeline.pair_output;
+            stage.run::<Space3>(&mut self.particles, &mut self.contacts, outputs, health);
+        }
     }
 
     /// Per-segment wall forces, summed in particle order (deterministic).

@@ -28,6 +28,16 @@ fn bits(world: &World) -> Vec<u64> {
         .collect()
 }
 
+/// Pairs whose tangential spring is loaded: the history the tests must exercise.
+fn contacts_with_history(world: &World) -> usize {
+    world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count()
+}
+
 #[test]
 fn one_and_two_threads_give_identical_bits() {
     let mut one = bed(1);
@@ -37,12 +47,7 @@ fn one_and_two_threads_give_identical_bits() {
         one.step().unwrap();
         two.step().unwrap();
     }
-    let in_contact = one
-        .contacts
-        .spring
-        .iter()
-        .filter(|s| s.norm() > 0.0)
-        .count();
+    let in_contact = contacts_with_history(&one);
     println!(
         "{} listed pairs, {in_contact} with tangential history",
         one.contacts.pair_count()
@@ -76,4 +81,49 @@ fn checkpoint_round_trip_is_bitwise() {
     let err = World::load_checkpoint(&junk, 1).unwrap_err().to_string();
     assert!(err.contains("junk.ckpt"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Planar mode runs the contact law in the x–z plane (2D vectors, rotation as one number).
+/// On in-plane motion the full 3D law computes the same numbers with extra exact zeros, so a
+/// planar bed stepped in planar mode and in 3D mode must agree value for value.
+#[test]
+fn planar_kernel_matches_3d_kernel_on_in_plane_motion() {
+    let run = |planar: bool| {
+        let (particles, walls) = dense_bed(300, 11, true);
+        let mut settings = settings(5.2711e-6, 9.81);
+        settings.planar = planar;
+        let mut world = WorldBuilder::new(settings)
+            .particles(particles)
+            .walls(walls)
+            .materials(paper_materials())
+            .threads(1)
+            .build()
+            .unwrap();
+        for _ in 0..40_000 {
+            world.step().unwrap();
+        }
+        world
+    };
+    let (planar, full) = (run(true), run(false));
+    let in_contact = contacts_with_history(&planar);
+    assert!(in_contact > 15, "tangential history in use: {in_contact}");
+    let mut worst: f64 = 0.0;
+    for i in 0..planar.particles.len() {
+        let (p, q) = (&planar.particles, &full.particles);
+        for (a, b) in [
+            (p.position[i].x, q.position[i].x),
+            (p.position[i].z, q.position[i].z),
+            (p.velocity[i].x, q.velocity[i].x),
+            (p.velocity[i].z, q.velocity[i].z),
+            (p.angular_velocity[i].y, q.angular_velocity[i].y),
+        ] {
+            worst = worst.max((a - b).abs());
+        }
+        // The 3D run stays in the plane by itself: no force along y, no spin about x or z.
+        assert_eq!(q.position[i].y, 0.0);
+        assert_eq!(q.angular_velocity[i].x, 0.0);
+        assert_eq!(q.angular_velocity[i].z, 0.0);
+    }
+    println!("{in_contact} contacts with history; largest planar/3D difference {worst:e}");
+    assert_eq!(worst, 0.0, "planar and 3D kernels differ by {worst:e}");
 }

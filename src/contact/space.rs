@@ -1,0 +1,268 @@
+//! The vector spaces the contact law runs in: full 3D, or the x–z plane of planar mode, where
+//! every y component of a position, velocity or force and every x and z component of an
+//! angular velocity is identically zero. The planar space drops those zeros instead of
+//! multiplying by them; it computes the same numbers as the 3D space on planar input (adding
+//! or multiplying exact zeros changes nothing), with about half the arithmetic.
+
+use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+
+use crate::math::{Real, Vector3};
+
+/// What the contact law needs of a vector.
+pub trait ContactVector:
+    Copy
+    + Default
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Neg<Output = Self>
+    + Mul<Real, Output = Self>
+    + AddAssign
+    + SubAssign
+    + Send
+    + Sync
+    + std::fmt::Debug
+{
+    fn zeros() -> Self;
+    fn dot(&self, other: &Self) -> Real;
+    #[inline(always)]
+    fn norm_squared(&self) -> Real {
+        self.dot(self)
+    }
+}
+
+impl ContactVector for Vector3 {
+    #[inline(always)]
+    fn zeros() -> Self {
+        Vector3::zeros()
+    }
+    #[inline(always)]
+    fn dot(&self, other: &Self) -> Real {
+        self.x * other.x + self.y * other.y + self.z * other.z
+    }
+}
+
+/// An angular quantity about y (planar mode) is one number.
+impl ContactVector for Real {
+    #[inline(always)]
+    fn zeros() -> Self {
+        0.0
+    }
+    #[inline(always)]
+    fn dot(&self, other: &Self) -> Real {
+        self * other
+    }
+}
+
+/// A vector of the x–z plane.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlaneVector {
+    pub x: Real,
+    pub z: Real,
+}
+
+impl ContactVector for PlaneVector {
+    #[inline(always)]
+    fn zeros() -> Self {
+        Self { x: 0.0, z: 0.0 }
+    }
+    #[inline(always)]
+    fn dot(&self, other: &Self) -> Real {
+        self.x * other.x + self.z * other.z
+    }
+}
+
+impl Add for PlaneVector {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self {
+            x: self.x + o.x,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Sub for PlaneVector {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self {
+            x: self.x - o.x,
+            z: self.z - o.z,
+        }
+    }
+}
+
+impl Neg for PlaneVector {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self {
+            x: -self.x,
+            z: -self.z,
+        }
+    }
+}
+
+impl Mul<Real> for PlaneVector {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, s: Real) -> Self {
+        Self {
+            x: self.x * s,
+            z: self.z * s,
+        }
+    }
+}
+
+impl AddAssign for PlaneVector {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        self.x += o.x;
+        self.z += o.z;
+    }
+}
+
+impl SubAssign for PlaneVector {
+    #[inline(always)]
+    fn sub_assign(&mut self, o: Self) {
+        self.x -= o.x;
+        self.z -= o.z;
+    }
+}
+
+/// A space: its linear and angular vector types and the products that mix them.
+pub trait Space: Copy + Send + Sync + 'static {
+    /// Positions, velocities, forces.
+    type Linear: ContactVector;
+    /// Angular velocities, torques.
+    type Angular: ContactVector;
+
+    fn linear(v: &Vector3) -> Self::Linear;
+    fn angular(w: &Vector3) -> Self::Angular;
+    fn linear_to_3d(v: Self::Linear) -> Vector3;
+    fn angular_to_3d(w: Self::Angular) -> Vector3;
+    /// ω × n: the velocity of a point at unit distance along n on a body spinning at ω.
+    fn spin_velocity(w: Self::Angular, n: Self::Linear) -> Self::Linear;
+    /// n × f: the moment of f about a point at unit distance behind it along n.
+    fn moment(n: Self::Linear, f: Self::Linear) -> Self::Angular;
+    /// The part of ω about axes in the contact plane (rolling, not twisting about n).
+    fn rolling_part(w: Self::Angular, n: Self::Linear) -> Self::Angular;
+    /// The normal used when two centres coincide.
+    fn fallback_normal() -> Self::Linear;
+}
+
+/// Full 3D.
+#[derive(Clone, Copy, Debug)]
+pub struct Space3;
+
+impl Space for Space3 {
+    type Linear = Vector3;
+    type Angular = Vector3;
+    #[inline(always)]
+    fn linear(v: &Vector3) -> Vector3 {
+        *v
+    }
+    #[inline(always)]
+    fn angular(w: &Vector3) -> Vector3 {
+        *w
+    }
+    #[inline(always)]
+    fn linear_to_3d(v: Vector3) -> Vector3 {
+        v
+    }
+    #[inline(always)]
+    fn angular_to_3d(w: Vector3) -> Vector3 {
+        w
+    }
+    #[inline(always)]
+    fn spin_velocity(w: Vector3, n: Vector3) -> Vector3 {
+        w.cross(&n)
+    }
+    #[inline(always)]
+    fn moment(n: Vector3, f: Vector3) -> Vector3 {
+        n.cross(&f)
+    }
+    #[inline(always)]
+    fn rolling_part(w: Vector3, n: Vector3) -> Vector3 {
+        w - n * n.dot(&w)
+    }
+    #[inline(always)]
+    fn fallback_normal() -> Vector3 {
+        Vector3::z()
+    }
+}
+
+/// The x–z plane, rotation about y only (planar mode).
+#[derive(Clone, Copy, Debug)]
+pub struct Planar;
+
+impl Space for Planar {
+    type Linear = PlaneVector;
+    type Angular = Real;
+    #[inline(always)]
+    fn linear(v: &Vector3) -> PlaneVector {
+        PlaneVector { x: v.x, z: v.z }
+    }
+    #[inline(always)]
+    fn angular(w: &Vector3) -> Real {
+        w.y
+    }
+    #[inline(always)]
+    fn linear_to_3d(v: PlaneVector) -> Vector3 {
+        Vector3::new(v.x, 0.0, v.z)
+    }
+    #[inline(always)]
+    fn angular_to_3d(w: Real) -> Vector3 {
+        Vector3::new(0.0, w, 0.0)
+    }
+    #[inline(always)]
+    fn spin_velocity(w: Real, n: PlaneVector) -> PlaneVector {
+        // (0, ω, 0) × (nx, 0, nz) = (ω nz, 0, −ω nx)
+        PlaneVector {
+            x: w * n.z,
+            z: -(w * n.x),
+        }
+    }
+    #[inline(always)]
+    fn moment(n: PlaneVector, f: PlaneVector) -> Real {
+        // (nx, 0, nz) × (fx, 0, fz) = (0, nz fx − nx fz, 0)
+        n.z * f.x - n.x * f.z
+    }
+    #[inline(always)]
+    fn rolling_part(w: Real, _n: PlaneVector) -> Real {
+        // The y axis lies in every contact plane of the x–z plane.
+        w
+    }
+    #[inline(always)]
+    fn fallback_normal() -> PlaneVector {
+        PlaneVector { x: 0.0, z: 1.0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The planar products are the 3D ones restricted to planar input.
+    #[test]
+    fn planar_products_match_3d() {
+        let n = Vector3::new(0.6, 0.0, -0.8);
+        let f = Vector3::new(-1.5, 0.0, 2.25);
+        let w = Vector3::new(0.0, 3.5, 0.0);
+        let (pn, pf) = (Planar::linear(&n), Planar::linear(&f));
+        assert_eq!(
+            Planar::linear_to_3d(Planar::spin_velocity(Planar::angular(&w), pn)),
+            Space3::spin_velocity(w, n)
+        );
+        assert_eq!(
+            Planar::angular_to_3d(Planar::moment(pn, pf)),
+            Space3::moment(n, f)
+        );
+        assert_eq!(
+            Planar::angular_to_3d(Planar::rolling_part(Planar::angular(&w), pn)),
+            Space3::rolling_part(w, n)
+        );
+        assert_eq!(pn.dot(&pf), n.dot(&f));
+    }
+}
