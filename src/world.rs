@@ -272,16 +272,10 @@ fn pair_stage<S: Space>(
         material,
         ..
     } = particles;
-    // Slices, not Vecs, in the closures: (pointer, length) pairs the optimiser can keep in
-    // registers across the loop.
-    let (position, velocity, angular_velocity, radius, mass, material) = (
-        position.as_slice(),
-        velocity.as_slice(),
-        angular_velocity.as_slice(),
-        radius.as_slice(),
-        mass.as_slice(),
-        material.as_slice(),
-    );
+    // Slices of one common length n, not Vecs: once `i < n` is checked for one array the
+    // optimiser drops the same check for the others (one bounds check per particle, not six).
+    // (The slicing is redone inside the loop's closure, where the optimiser can see it.)
+    let n = position.len();
     let ContactSet {
         first,
         second,
@@ -294,6 +288,14 @@ fn pair_stage<S: Space>(
         .zip(par_chunks_mut!(outputs, chunk))
         .enumerate()
         .for_each(|(c, (springs, outputs))| {
+            let (position, velocity, angular_velocity, radius, mass, material) = (
+                &position[..n],
+                &velocity[..n],
+                &angular_velocity[..n],
+                &radius[..n],
+                &mass[..n],
+                &material[..n],
+            );
             let start = c * chunk;
             let len = springs.len();
             let (outputs, first, second) = (
@@ -311,10 +313,12 @@ fn pair_stage<S: Space>(
                     outputs[k] = PairOutput::default();
                     continue;
                 }
-                // One root and one division give both the distance and the unit normal.
+                // The root and the division both start from d², side by side, rather than one
+                // after the other as in 1/√(d²): every later operation waits for the normal.
                 let (distance, normal) = if distance_sq > 0.0 {
-                    let inverse_distance = 1.0 / distance_sq.sqrt();
-                    (distance_sq * inverse_distance, offset * inverse_distance)
+                    let distance = distance_sq.sqrt();
+                    let inverse_distance_sq = 1.0 / distance_sq;
+                    (distance, offset * (distance * inverse_distance_sq))
                 } else {
                     (0.0, S::fallback_normal())
                 };
@@ -427,12 +431,26 @@ impl ParticleStage<'_> {
                 let start = c * chunk;
                 let len = forces.len();
                 let (torques, health) = (&mut torques[..len], &mut health[..len]);
-                for k in 0..len {
-                    let i = start + k;
+                // Every per-particle array cut to this chunk: indexed by k < len, unchecked by
+                // construction.
+                let range = start..start + len;
+                let (position, velocity, angular_velocity, radius, mass, material, state) = (
+                    &position[range.clone()],
+                    &velocity[range.clone()],
+                    &angular_velocity[range.clone()],
+                    &radius[range.clone()],
+                    &mass[range.clone()],
+                    &material[range.clone()],
+                    &state[range.clone()],
+                );
+                let wall_count = &wall_count[range];
+                let first_offsets = &first_offsets[start..=start + len];
+                let second_offsets = &second_offsets[start..=start + len];
+                for i in 0..len {
                     if state[i] & flags::ACTIVE == 0 {
-                        forces[k] = Vector3::zeros();
-                        torques[k] = Vector3::zeros();
-                        health[k] = 0.0;
+                        forces[i] = Vector3::zeros();
+                        torques[i] = Vector3::zeros();
+                        health[i] = 0.0;
                         continue;
                     }
                     let mut total_force = S::linear(&(gravity * mass[i]));
@@ -454,7 +472,7 @@ impl ParticleStage<'_> {
                     // Wall contacts are few: evaluated in 3D, then brought into the space
                     // (in planar mode that drops the y force and x, z torques the
                     // integrator would ignore anyway).
-                    let slots = &mut wall_slots[k * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
+                    let slots = &mut wall_slots[i * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
                     for slot in slots {
                         let wall = &walls.walls[slot.wall as usize];
                         let hit = if wall.enabled {
@@ -498,13 +516,13 @@ impl ParticleStage<'_> {
                         slot.normal_force = result.normal_force;
                     }
                     let total_force = S::linear_to_3d(total_force);
-                    health[k] = if all_finite(&[&total_force, &position[i]]) {
+                    health[i] = if all_finite(&[&total_force, &position[i]]) {
                         worst_overlap / radius[i]
                     } else {
                         Real::NAN
                     };
-                    forces[k] = total_force;
-                    torques[k] = S::angular_to_3d(total_torque);
+                    forces[i] = total_force;
+                    torques[i] = S::angular_to_3d(total_torque);
                 }
             });
     }
