@@ -9,8 +9,11 @@ use crate::math::{Real, Vector3};
 use crate::particles::ParticleSet;
 use crate::walls::WallSet;
 
-/// Walls one particle may touch at once (a sphere in a corner of the hopper and the insert).
-pub const MAX_WALL_CONTACTS: usize = 6;
+/// Walls within reach of one particle at once. The silos need at most three (a sphere in the
+/// corner between the hopper, the plug and the insert; a box corner has three walls too); each
+/// slot costs 64 bytes per particle, so four keep memory under 1 KiB per particle. More are
+/// refused with an error that names the particle and the capacity.
+pub const MAX_WALL_CONTACTS: usize = 4;
 
 /// One candidate wall contact of a particle: its history and, after a step, its force.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
@@ -68,8 +71,6 @@ pub struct NeighborScratch {
     old_second: Vec<u32>,
     old_spring: Vec<Vector3>,
     old_offsets: Vec<u32>,
-    old_wall_count: Vec<u8>,
-    old_wall_contacts: Vec<WallContact>,
 }
 
 impl ContactSet {
@@ -112,8 +113,6 @@ impl ContactSet {
         std::mem::swap(&mut self.second, &mut scratch.old_second);
         std::mem::swap(&mut self.spring, &mut scratch.old_spring);
         std::mem::swap(&mut self.first_offsets, &mut scratch.old_offsets);
-        std::mem::swap(&mut self.wall_count, &mut scratch.old_wall_count);
-        std::mem::swap(&mut self.wall_contacts, &mut scratch.old_wall_contacts);
         let had_history = scratch.old_offsets.len() == n + 1;
         self.first.clear();
         self.second.clear();
@@ -276,14 +275,24 @@ impl ContactSet {
             }
         }
 
-        // Wall candidates, history merged by wall id.
-        self.wall_count.clear();
-        self.wall_count.resize(n, 0);
-        self.wall_contacts.clear();
-        self.wall_contacts
-            .resize(n * MAX_WALL_CONTACTS, WallContact::default());
-        let old_walls = had_history && scratch.old_wall_count.len() == n;
+        // Wall candidates, history merged by wall id, in place: each particle's old slots are
+        // copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second
+        // copy of the slots is kept (it would be a third of the memory per particle).
+        let old_walls = had_history && self.wall_count.len() == n;
+        if !old_walls {
+            self.wall_count.clear();
+            self.wall_count.resize(n, 0);
+            self.wall_contacts.clear();
+            self.wall_contacts
+                .resize(n * MAX_WALL_CONTACTS, WallContact::default());
+        }
         for i in 0..n {
+            let base = i * MAX_WALL_CONTACTS;
+            let slots = &mut self.wall_contacts[base..base + MAX_WALL_CONTACTS];
+            let mut old = [WallContact::default(); MAX_WALL_CONTACTS];
+            let old_count = self.wall_count[i] as usize;
+            old[..old_count].copy_from_slice(&slots[..old_count]);
+            self.wall_count[i] = 0;
             if !particles.is_active(i) {
                 continue;
             }
@@ -311,15 +320,10 @@ impl ContactSet {
                     wall: w as u16,
                     ..WallContact::default()
                 };
-                if old_walls {
-                    let base = i * MAX_WALL_CONTACTS;
-                    let old =
-                        &scratch.old_wall_contacts[base..base + scratch.old_wall_count[i] as usize];
-                    if let Some(previous) = old.iter().find(|c| c.wall == w as u16) {
-                        entry.spring = previous.spring;
-                    }
+                if let Some(previous) = old[..old_count].iter().find(|c| c.wall == w as u16) {
+                    entry.spring = previous.spring;
                 }
-                self.wall_contacts[i * MAX_WALL_CONTACTS + count] = entry;
+                slots[count] = entry;
                 count += 1;
             }
             self.wall_count[i] = count as u8;

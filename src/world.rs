@@ -528,7 +528,8 @@ impl ParticleStage<'_> {
     }
 }
 
-const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM1";
+/// Format 2: four wall-contact slots per particle (format 1 had six).
+const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM2";
 
 impl World {
     /// Advances by one time step.
@@ -904,8 +905,13 @@ impl World {
             path: path.display().to_string(),
             message,
         };
+        if bytes.starts_with(b"SILODEM1") {
+            return Err(format(
+                "written by an older silo-dem (checkpoint format 1); this version reads format 2: rerun from the configuration".into(),
+            ));
+        }
         if !bytes.starts_with(CHECKPOINT_MAGIC) {
-            return Err(format("missing SILODEM1 header".into()));
+            return Err(format("missing SILODEM2 header".into()));
         }
         let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..])
             .map_err(|e| format(e.to_string()))?;

@@ -80,6 +80,15 @@ fn checkpoint_round_trip_is_bitwise() {
     std::fs::write(&junk, b"not a checkpoint").unwrap();
     let err = World::load_checkpoint(&junk, 1).unwrap_err().to_string();
     assert!(err.contains("junk.ckpt"), "{err}");
+    // A checkpoint of the older format (six wall slots per particle) is refused by name.
+    let old = dir.join("old.ckpt");
+    std::fs::write(
+        &old,
+        b"SILODEM1 and then a world laid out for six wall slots",
+    )
+    .unwrap();
+    let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
+    assert!(err.contains("format 1"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

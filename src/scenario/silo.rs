@@ -795,7 +795,7 @@ impl Silo {
             "particles": config.particles, "contact": config.contact, "time_step_s": config.time_step_s,
             "gravity": config.gravity_m_per_s2, "solver": { "skin": config.solver.skin_fraction },
             "fill": { "ke": config.fill.settle_kinetic_energy_j, "max": config.fill.max_settle_time_s, "layers": config.fill.colour_layers },
-            "pressure": config.pressure, "seed": config.seed, "version": 1,
+            "pressure": config.pressure, "seed": config.seed, "version": 3,
         });
         // FNV-1a 64 over the canonical JSON text.
         let text = shaping.to_string();
@@ -842,9 +842,8 @@ impl Silo {
         // Settle at least 0.2 s so the lattice collapses before the energy is judged.
         let min_time = 0.2f64.min(self.config.fill.max_settle_time_s);
         loop {
-            for _ in 0..check_every {
-                self.world.step()?;
-            }
+            self.world
+                .in_pool(|world| (0..check_every).try_for_each(|_| world.step()))?;
             let n = self.world.particles.active_count().max(1) as Real;
             let mean = self.world.particles.kinetic_energy() / n;
             let elapsed = self.world.time - started;
@@ -866,11 +865,31 @@ impl Silo {
 
     /// Alternating colour layers by height (paper Fig. 2a).
     fn tag_layers(&mut self) {
+        // The surface is the top of the highest sphere that rests on another one: with the
+        // paper's nearly elastic contacts (e ≈ 0.99) a few surface spheres still bounce when the
+        // mean kinetic energy says "settled", and one in flight must not lift the fill top.
+        let mut resting = vec![false; self.world.particles.len()];
+        let contacts = &self.world.contacts;
+        let p = &self.world.particles;
+        for k in 0..contacts.pair_count() {
+            let (i, j) = (contacts.first[k] as usize, contacts.second[k] as usize);
+            let reach = p.radius[i] + p.radius[j];
+            if (p.position[i] - p.position[j]).norm_squared() < reach * reach {
+                resting[i] = true;
+                resting[j] = true;
+            }
+        }
+        let top_of = |only_resting: bool| {
+            (0..p.len())
+                .filter(|&i| p.is_active(i) && (resting[i] || !only_resting))
+                .map(|i| p.position[i].z + p.radius[i])
+                .fold(0.0, Real::max)
+        };
+        let top = match top_of(true) {
+            t if t > 0.0 => t,
+            _ => top_of(false),
+        };
         let p = &mut self.world.particles;
-        let top = (0..p.len())
-            .filter(|&i| p.is_active(i))
-            .map(|i| p.position[i].z + p.radius[i])
-            .fold(0.0, Real::max);
         self.fill_top = top;
         let layers = self.config.fill.colour_layers.max(1) as Real;
         for i in 0..p.len() {

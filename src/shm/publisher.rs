@@ -289,18 +289,22 @@ impl ParticlePublisher {
                     continue;
                 }
                 let Some(slot) = slots.next() else { break };
-                slot.write(ParticleState {
-                    position: [x.x, x.y, x.z],
-                    velocity: [v.x, v.y, v.z],
-                    angular_velocity: [w.x, w.y, w.z],
-                    radius: r,
-                    id,
-                    layer,
-                    flags: f,
-                    reserved: [0; 2],
-                });
+                write_streaming(
+                    slot,
+                    ParticleState {
+                        position: [x.x, x.y, x.z],
+                        velocity: [v.x, v.y, v.z],
+                        angular_velocity: [w.x, w.y, w.z],
+                        radius: r,
+                        id,
+                        layer,
+                        flags: f,
+                        reserved: [0; 2],
+                    },
+                );
                 written += 1;
             }
+            finish_streaming();
         }
         if written != count {
             // Unreachable with a consistent set (same predicate, same flags); refuse to send
@@ -337,6 +341,49 @@ impl ParticlePublisher {
             fill,
         })
     }
+}
+
+/// Writes one particle into the loaned slice with non-temporal stores (x86_64): the frame is
+/// read by another process, not by this core, so the stores bypass the cache and spare the
+/// read of every line a normal store makes first (and the subscriber's core keeps no stale
+/// copies to invalidate). A plain write elsewhere.
+#[inline(always)]
+fn write_streaming(slot: &mut std::mem::MaybeUninit<ParticleState>, state: ParticleState) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        const WORDS: usize = std::mem::size_of::<ParticleState>() / 8;
+        const _: () = assert!(std::mem::size_of::<ParticleState>() == 8 * WORDS);
+        const _: () = assert!(std::mem::align_of::<ParticleState>() >= 8);
+        let words: [i64; WORDS] = bytemuck_words(state);
+        let target = slot.as_mut_ptr().cast::<i64>();
+        for (k, word) in words.into_iter().enumerate() {
+            // SAFETY: `target` points at a ParticleState slot of the loaned slice, 8-byte
+            // aligned and `WORDS` words long (asserted above); movnti (SSE2) is part of
+            // every x86_64 CPU.
+            unsafe { std::arch::x86_64::_mm_stream_si64(target.add(k), word) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    slot.write(state);
+}
+
+/// The words of a particle state, in memory order.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn bytemuck_words(state: ParticleState) -> [i64; std::mem::size_of::<ParticleState>() / 8] {
+    // SAFETY: ParticleState is #[repr(C)] plain data with no padding (its reserved bytes are
+    // explicit), so every byte is initialised and any bit pattern is a valid i64.
+    unsafe { std::mem::transmute(state) }
+}
+
+/// Orders the non-temporal stores before the send that publishes them.
+#[inline(always)]
+fn finish_streaming() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: sfence (SSE) has no preconditions.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
 }
 
 fn check_consistent(p: &ParticleSet) -> Result<(), ShmError> {
