@@ -277,7 +277,7 @@ impl ContactSet {
 
         // Wall candidates, history merged by wall id, in place: each particle's old slots are
         // copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second
-        // copy of the slots is kept (it would be a third of the memory per particle).
+        // copy of the slots is kept (it would be a quarter of the memory per particle).
         let old_walls = had_history && self.wall_count.len() == n;
         if !old_walls {
             self.wall_count.clear();
