@@ -109,21 +109,12 @@ fn cylindrical_bin_wall_pressure_saturates_with_depth() {
         .filter(|(z, _)| **z < top - 0.04)
         .map(|(z, p)| (top - z, *p))
         .collect();
-    for (depth, p) in &profile {
-        println!(
-            "depth {depth:.3} m: {p:8.1} Pa (hydrostatic ρ_b g h = {:8.1} Pa)",
-            bulk * 9.81 * depth
-        );
-    }
+    let deepest = janssen_fit::report(&profile, bulk);
     let janssen_fit::JanssenFit {
         length: lambda,
         saturation_pressure: p_sat,
         rms,
     } = janssen_fit::fit(&profile);
-    let deepest = profile
-        .iter()
-        .cloned()
-        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
     let mu_wall = config.contact.particle_wall.friction;
     // 3D Janssen: λ = D / (4 μ_w K).
     println!(

@@ -50,22 +50,13 @@ fn bin_wall_pressure_saturates_with_depth() {
         .filter(|(z, _)| **z < top - 0.03)
         .map(|(z, (l, r))| (top - z, 0.5 * (l + r)))
         .collect();
-    for (depth, p) in &profile {
-        println!(
-            "depth {depth:.3} m: {p:8.1} Pa (hydrostatic ρ_b g h = {:8.1} Pa)",
-            bulk * 9.81 * depth
-        );
-    }
+    let deepest = janssen_fit::report(&profile, bulk);
     // Janssen fit p = p_sat (1 − exp(−h/λ)), λ by a scan, p_sat by least squares.
     let janssen_fit::JanssenFit {
         length: lambda,
         saturation_pressure: p_sat,
         rms,
     } = janssen_fit::fit(&profile);
-    let deepest = profile
-        .iter()
-        .cloned()
-        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
     let mu_wall = config.contact.particle_wall.friction;
     println!(
         "fill {top:.3} m, bulk density {bulk:.0} kg/m³: λ = {lambda:.3} m, p_sat = {p_sat:.0} Pa, rms {rms:.0} Pa; K = W/(2 μ_w λ) = {:.2}",

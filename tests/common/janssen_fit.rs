@@ -41,3 +41,18 @@ pub fn fit(profile: &[(f64, f64)]) -> JanssenFit {
         rms: (error / profile.len() as f64).sqrt(),
     }
 }
+
+/// Prints the profile beside the hydrostatic pressure ρ_b g h of a column of bulk density
+/// `bulk`, and returns its deepest point (depth, pressure).
+pub fn report(profile: &[(f64, f64)], bulk: f64) -> (f64, f64) {
+    for (depth, p) in profile {
+        println!(
+            "depth {depth:.3} m: {p:8.1} Pa (hydrostatic ρ_b g h = {:8.1} Pa)",
+            bulk * 9.81 * depth
+        );
+    }
+    profile
+        .iter()
+        .cloned()
+        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+}
