@@ -237,6 +237,13 @@ enum Command {
         /// Write VTK particle files every this many simulated seconds.
         #[arg(long = "vtk-every")]
         vtk_every: Option<f64>,
+        /// Publish the particle state over iceoryx2 shared memory during the discharge, every
+        /// shm.publish_every_steps steps (see README, "Shared memory").
+        #[arg(long)]
+        shm: bool,
+        /// The iceoryx2 service of --shm.
+        #[arg(long = "shm-service", default_value = "silo_dem/simulate/particles")]
+        shm_service: String,
         #[command(flatten)]
         record: RecordArgs,
     },
@@ -334,6 +341,8 @@ fn main() -> Result<()> {
             out,
             threads,
             vtk_every,
+            shm,
+            shm_service,
             record,
         } => {
             let mut config = config.resolve()?;
@@ -345,6 +354,7 @@ fn main() -> Result<()> {
                 out_dir: Some(out.clone()),
                 vtk_every,
                 progress: true,
+                shm_service: shm.then_some(shm_service),
             };
             let mut schedule = parse_set_at(&record.set_at, &config)?
                 .into_iter()

@@ -42,6 +42,9 @@ pub struct SimulateOptions {
     /// Write a VTK file every this many simulated seconds.
     pub vtk_every: Option<Real>,
     pub progress: bool,
+    /// Publish the particle state on this iceoryx2 service every `shm.publish_every_steps`
+    /// steps of the discharge (when `shm.enabled`); `None`: no shared memory.
+    pub shm_service: Option<String>,
 }
 
 impl Default for SimulateOptions {
@@ -51,6 +54,7 @@ impl Default for SimulateOptions {
             out_dir: None,
             vtk_every: None,
             progress: true,
+            shm_service: None,
         }
     }
 }
@@ -734,6 +738,58 @@ impl Progress {
     }
 }
 
+/// The shared-memory particle stream of a `simulate` run (`--shm`).
+struct ParticleStream {
+    #[cfg(feature = "shm")]
+    publisher: Option<(crate::shm::ParticlePublisher, u64)>,
+}
+
+impl ParticleStream {
+    fn open(config: &Config, options: &SimulateOptions, run: &Run) -> Self {
+        let wanted = options.shm_service.as_ref().filter(|_| config.shm.enabled);
+        #[cfg(feature = "shm")]
+        {
+            let publisher = wanted.and_then(|service| {
+                let every = config.shm.publish_every_steps.max(1);
+                match crate::shm::ParticlePublisher::new(service, run.silo.world.particles.len()) {
+                    Ok(publisher) => {
+                        log::info!("shared memory: particle state on '{service}' every {every} steps");
+                        Some((publisher, every))
+                    }
+                    Err(e) => {
+                        log::warn!("shared memory: cannot publish on '{service}': {e}; the run goes on without it");
+                        None
+                    }
+                }
+            });
+            Self { publisher }
+        }
+        #[cfg(not(feature = "shm"))]
+        {
+            let _ = run;
+            if wanted.is_some() {
+                log::warn!("shared memory: this build has no `shm` feature; the particle state is not published");
+            }
+            Self {}
+        }
+    }
+
+    fn publish_if_due(&mut self, run: &Run) {
+        #[cfg(feature = "shm")]
+        if let Some((publisher, every)) = self.publisher.as_mut() {
+            let world = &run.silo.world;
+            if world.step_count.is_multiple_of(*every) {
+                let frame = crate::shm::silo_frame(&run.silo, world.step_count, world.time);
+                if let Err(e) = publisher.publish(&world.particles, &frame) {
+                    log::warn!("shared memory: {e}");
+                }
+            }
+        }
+        #[cfg(not(feature = "shm"))]
+        let _ = run;
+    }
+}
+
 /// Runs the whole scenario: fill, discharge until `duration` or empty, outputs.
 pub fn simulate(
     config: &Config,
@@ -776,6 +832,8 @@ pub fn simulate_with(
     let pool = run.silo.world.pool();
     let clogged = pool.install(|| -> Result<bool, SimulateError> {
         let mut vtk_count = 0;
+        // Created here, on the thread that runs the loop: the publisher is not `Send`.
+        let mut particle_stream = ParticleStream::open(config, options, &run);
         while run.silo.discharge_time() < limit {
             if !before_step(&mut run) {
                 log::info!(
@@ -784,7 +842,9 @@ pub fn simulate_with(
                 );
                 return Ok(false);
             }
-            if let Some(telemetry) = run.step()? {
+            let telemetry = run.step()?;
+            particle_stream.publish_if_due(&run);
+            if let Some(telemetry) = telemetry {
                 on_telemetry(&telemetry, &run);
                 let detail = format!(
                     "{} discharged, {} in silo",

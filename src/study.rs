@@ -1110,6 +1110,7 @@ fn run_case(
         out_dir: Some(dir.clone()),
         vtk_every: None,
         progress: false,
+        shm_service: None,
     };
     log::info!("case {} ({}/{total}): discharging", case.name, index + 1);
     let summary = simulate(&run_config, &sim_options, |telemetry, run| {

@@ -261,3 +261,75 @@ fn python_consumer_reads_frames() {
     assert!(out.contains("frames=20"), "unexpected output:\n{out}");
     assert!(out.contains("mass_in_silo="), "unexpected output:\n{out}");
 }
+
+/// `silo-dem simulate --shm` streams the discharge of a real run: frames from the solver's
+/// arrays, the insert in the header, simulation time and frame counter increasing.
+#[test]
+fn simulate_publishes_the_discharge() {
+    let manifest = env!("CARGO_MANIFEST_DIR");
+    let service = unique_service("simulate");
+    let out = format!(
+        "{manifest}/target/test-out/simulate-shm-{}",
+        std::process::id()
+    );
+    let child = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
+        .current_dir(manifest)
+        .args([
+            "simulate",
+            "--duration",
+            "0.6",
+            "--out",
+            &out,
+            "--threads",
+            "1",
+        ])
+        .args(["--shm", "--shm-service", &service])
+        .args(["--set", "particles.count=600", "--set", "silo.width_m=0.2"])
+        .args(["--set", "shm.publish_every_steps=2000"])
+        .args([
+            "--set",
+            &format!("fill.cache_dir={manifest}/target/silo-dem-fills"),
+        ])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start silo-dem simulate");
+    let _run = ChildGuard(child);
+    // The first run fills the silo (cached afterwards): allow for it.
+    let sub = ParticleSubscriber::open(&service, Duration::from_secs(180), false).expect("open");
+    let mut last_time = f64::NEG_INFINITY;
+    let mut last_counter: Option<u64> = None;
+    for _ in 0..10 {
+        let s = sub
+            .next_frame(Duration::from_secs(30))
+            .expect("receive")
+            .expect("a frame within 30 s");
+        let h = *s.user_header();
+        let p = s.payload();
+        assert_eq!(p.len(), h.particle_count as usize, "slice length vs header");
+        assert_eq!(h.total_particles, 600);
+        assert!(h.insert_enabled == 1 && (h.insert_vertex_angle_deg - 60.0).abs() < 1e-9);
+        let mut ids = HashSet::new();
+        for q in p {
+            assert!(ids.insert(q.id), "duplicate id {}", q.id);
+            let [x, y, z] = q.position;
+            assert!(
+                x.abs() <= 0.1 && y == 0.0 && z > -0.5 && z <= 0.7,
+                "particle {} outside the silo: {:?}",
+                q.id,
+                q.position
+            );
+        }
+        assert!(
+            h.simulation_time > last_time,
+            "simulation time not increasing"
+        );
+        last_time = h.simulation_time;
+        if let Some(c) = last_counter {
+            assert!(h.frame_counter > c, "frame counter not increasing");
+        }
+        last_counter = Some(h.frame_counter);
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

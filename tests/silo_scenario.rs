@@ -14,6 +14,7 @@ fn the_default_run_flows_steadily_and_loads_the_insert() {
         out_dir: Some(dir.clone()),
         vtk_every: Some(0.6),
         progress: false,
+        ..SimulateOptions::default()
     };
     let summary = silo_dem::simulate::simulate(&config, &options, |_, _| {}).unwrap();
     println!(
@@ -132,4 +133,28 @@ fn a_live_insert_change_pushes_particles_and_never_overlaps_them() {
         worst < 0.1 * small,
         "overlap {worst} exceeds 10 % of {small}"
     );
+}
+
+/// A cached fill is reused for settings that do not shape it, and then runs with this run's
+/// settings: the insert's rate limits come from the configuration, not from the cache.
+#[test]
+fn a_cached_fill_takes_the_insert_rate_limits_of_this_run() {
+    let cache = std::env::temp_dir().join(format!("silo-dem-fill-reuse-{}", std::process::id()));
+    let mut config = silo_dem::config::Config::paper();
+    config.particles.count = 300;
+    config.silo.width_m = 0.2;
+    config.fill.cache_dir = cache.display().to_string();
+    let first = silo_dem::scenario::silo::Silo::filled(&config, |_, _| {}).unwrap();
+    assert_eq!(first.insert_kinematics.max_angle_rate_deg, 20.0);
+    config.insert.max_angle_rate_deg_per_s = 300.0;
+    config.insert.max_translation_speed_m_per_s = 0.5;
+    let key = silo_dem::scenario::silo::Silo::fill_key(&config);
+    assert!(
+        cache.join(format!("fill-{key}.ckpt")).exists(),
+        "the fill is cached under the same key"
+    );
+    let second = silo_dem::scenario::silo::Silo::filled(&config, |_, _| {}).unwrap();
+    assert_eq!(second.insert_kinematics.max_angle_rate_deg, 300.0);
+    assert_eq!(second.insert_kinematics.max_translation_speed, 0.5);
+    std::fs::remove_dir_all(&cache).ok();
 }

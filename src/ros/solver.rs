@@ -304,17 +304,7 @@ impl Solver {
         if !k.is_multiple_of(shm.every) {
             return;
         }
-        let kin = &self.silo.insert_kinematics;
-        let frame = crate::shm::FrameInfo {
-            step: k,
-            simulation_time: k as f64 * self.config.time_step_s,
-            insert: crate::shm::InsertGeometry {
-                enabled: self.silo.insert.is_some() && kin.target_enabled,
-                vertex_angle_deg: kin.current.vertex_angle_deg,
-                height_above_orifice: kin.current.height_above_orifice,
-                base_radius: kin.current.base_radius,
-            },
-        };
+        let frame = crate::shm::silo_frame(&self.silo, k, k as f64 * self.config.time_step_s);
         match shm.publisher.publish(&self.silo.world.particles, &frame) {
             Ok(_) => self.report.shm_frames += 1,
             Err(e) => warn!("shared memory: {e}"),

@@ -1105,6 +1105,10 @@ impl Silo {
             message: e.to_string(),
         })?;
         silo.world.set_threads(config.solver.threads as usize);
+        // The fill key leaves out what does not shape the fill: take those from this run's
+        // configuration, not from the run that cached the fill.
+        silo.insert_kinematics.max_translation_speed = config.insert.max_translation_speed_m_per_s;
+        silo.insert_kinematics.max_angle_rate_deg = config.insert.max_angle_rate_deg_per_s;
         silo.config = config.clone();
         Ok(silo)
     }

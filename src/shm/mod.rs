@@ -36,6 +36,26 @@ pub use publisher::{FrameInfo, InsertGeometry, ParticlePublisher, PublishStats, 
 pub use state::{state_flags, FrameHeader, ParticleState, SELECTION_ACTIVE, SELECTION_ALL};
 pub use subscriber::{FrameSample, ParticleSubscriber};
 
+/// The frame description of a silo at `step` and `simulation_time`: the insert as it is now
+/// (mid-way through a live change, the current shape, not the target).
+pub fn silo_frame(
+    silo: &crate::scenario::silo::Silo,
+    step: u64,
+    simulation_time: f64,
+) -> FrameInfo {
+    let kinematics = &silo.insert_kinematics;
+    FrameInfo {
+        step,
+        simulation_time,
+        insert: InsertGeometry {
+            enabled: silo.insert.is_some() && kinematics.target_enabled,
+            vertex_angle_deg: kinematics.current.vertex_angle_deg,
+            height_above_orifice: kinematics.current.height_above_orifice,
+            base_radius: kinematics.current.base_radius,
+        },
+    }
+}
+
 /// Service carrying the particle slices of the node `node_name`.
 pub fn particles_service_name(node_name: &str) -> String {
     format!("silo_dem/{node_name}/particles")
