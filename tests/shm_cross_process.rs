@@ -17,7 +17,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use silo_dem::shm::{ParticleSubscriber, SELECTION_ACTIVE};
+use silo_dem::shm::{FrameHeader, FrameSample, ParticleSubscriber, SELECTION_ACTIVE};
 
 // The synthetic publisher's box (examples/shm_publisher.rs).
 const HALF_WIDTH: f64 = 0.1;
@@ -75,6 +75,25 @@ fn spawn_publisher(service: &str, rate: &str) -> ChildGuard {
     )
 }
 
+/// Checks what every frame must satisfy (slice length = header count, unique ids, every
+/// position `inside`) and returns its header.
+fn check_frame(s: &FrameSample, inside: impl Fn([f64; 3]) -> bool) -> FrameHeader {
+    let h = *s.user_header();
+    let p = s.payload();
+    assert_eq!(p.len(), h.particle_count as usize, "slice length vs header");
+    let mut ids = HashSet::new();
+    for q in p {
+        assert!(ids.insert(q.id), "duplicate id {}", q.id);
+        assert!(
+            inside(q.position),
+            "particle {} outside: {:?}",
+            q.id,
+            q.position
+        );
+    }
+    h
+}
+
 fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<std::process::ExitStatus> {
     let deadline = Instant::now() + timeout;
     while Instant::now() < deadline {
@@ -117,29 +136,20 @@ fn frames_are_consistent_across_processes() {
 
     let mut last_time = f64::NEG_INFINITY;
     let mut last_counter: Option<u64> = None;
-    let mut ids = HashSet::new();
     for _ in 0..40 {
         let s = sub
             .next_frame(Duration::from_secs(5))
             .expect("receive")
             .expect("a frame within 5 s");
-        let h = *s.user_header();
-        let p = s.payload();
-        assert_eq!(p.len(), h.particle_count as usize, "slice length vs header");
+        let h = check_frame(&s, |[x, y, z]| {
+            x.abs() <= HALF_WIDTH && y.abs() <= HALF_WIDTH && (0.0..=HEIGHT).contains(&z)
+        });
         assert_eq!(h.selection, SELECTION_ACTIVE);
         assert!(h.particle_count <= h.total_particles);
-        ids.clear();
-        for q in p {
-            assert!(ids.insert(q.id), "duplicate id {}", q.id);
-            assert!(q.is_in_silo(), "inactive particle published");
-            let [x, y, z] = q.position;
-            assert!(
-                x.abs() <= HALF_WIDTH && y.abs() <= HALF_WIDTH && (0.0..=HEIGHT).contains(&z),
-                "particle {} outside the box: {:?}",
-                q.id,
-                q.position
-            );
-        }
+        assert!(
+            s.payload().iter().all(|q| q.is_in_silo()),
+            "inactive particle published"
+        );
         assert!(
             h.simulation_time > last_time,
             "simulation time not increasing"
@@ -305,22 +315,11 @@ fn simulate_publishes_the_discharge() {
             .next_frame(Duration::from_secs(30))
             .expect("receive")
             .expect("a frame within 30 s");
-        let h = *s.user_header();
-        let p = s.payload();
-        assert_eq!(p.len(), h.particle_count as usize, "slice length vs header");
+        let h = check_frame(&s, |[x, y, z]| {
+            x.abs() <= 0.1 && y == 0.0 && z > -0.5 && z <= 0.7
+        });
         assert_eq!(h.total_particles, 600);
         assert!(h.insert_enabled == 1 && (h.insert_vertex_angle_deg - 60.0).abs() < 1e-9);
-        let mut ids = HashSet::new();
-        for q in p {
-            assert!(ids.insert(q.id), "duplicate id {}", q.id);
-            let [x, y, z] = q.position;
-            assert!(
-                x.abs() <= 0.1 && y == 0.0 && z > -0.5 && z <= 0.7,
-                "particle {} outside the silo: {:?}",
-                q.id,
-                q.position
-            );
-        }
         assert!(
             h.simulation_time > last_time,
             "simulation time not increasing"
