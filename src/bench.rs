@@ -23,6 +23,9 @@ pub struct BenchResult {
     pub neighbor_rebuilds: u64,
     /// Listed (Verlet) pairs and touching pairs per particle at the end.
     pub listed_pairs_per_particle: Real,
+    /// Listed pairs that reach from one force block into another (their second half is
+    /// gathered afterwards), per particle.
+    pub deferred_pairs_per_particle: Real,
     pub contacts_per_particle: Real,
     pub stage_seconds: Vec<(String, Real)>,
     /// Cylindrical case: growth of the process's resident set (VmRSS) while the world was
@@ -51,6 +54,7 @@ fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, Sil
         particle_steps_per_s: particle_steps / seconds,
         neighbor_rebuilds: world.contacts.rebuilds - rebuilds,
         listed_pairs_per_particle: world.contacts.pair_count() as Real / particles as Real,
+        deferred_pairs_per_particle: world.contacts.deferred_count() as Real / particles as Real,
         contacts_per_particle: world
             .contacts
             .spring

@@ -430,7 +430,7 @@ fn main() -> Result<()> {
             }
             for case in &cases {
                 println!(
-                    "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps, {:.2} listed pairs and {:.2} sticking contacts per particle)",
+                    "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps, {:.2} listed pairs ({:.2} across force blocks) and {:.2} sticking contacts per particle)",
                     case.case,
                     case.particles,
                     case.threads,
@@ -439,6 +439,7 @@ fn main() -> Result<()> {
                     case.neighbor_rebuilds,
                     case.steps,
                     case.listed_pairs_per_particle,
+                    case.deferred_pairs_per_particle,
                     case.contacts_per_particle
                 );
                 if let Some(bytes) = case.bytes_per_particle {

@@ -15,6 +15,22 @@ use crate::walls::WallSet;
 /// refused with an error that names the particle and the capacity.
 pub const MAX_WALL_CONTACTS: usize = 4;
 
+/// Particles per force block: an eighth of the particles, within these bounds (see
+/// [`force_block`]).
+const FORCE_BLOCK_MIN: usize = 512;
+const FORCE_BLOCK_MAX: usize = 4096;
+
+/// Particles per force block for a world of `n` particles. The pair stage runs block by
+/// block: a pair whose two particles lie in the same block adds its force to both at once; a
+/// pair that reaches into a later block leaves the second particle's half in a deferred slot,
+/// gathered by that particle afterwards. The blocks depend on the particle count only (not
+/// on the threads), so every particle sums its forces in the same order for any number of
+/// threads. Eight or more blocks keep two to four threads busy; large blocks keep most pairs
+/// inside one (the deferred halves cost a write and a gather each).
+pub fn force_block(n: usize) -> usize {
+    (n / 8).clamp(FORCE_BLOCK_MIN, FORCE_BLOCK_MAX)
+}
+
 /// One candidate wall contact of a particle: its history and, after a step, its force.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 pub struct WallContact {
@@ -39,9 +55,15 @@ pub struct ContactSet {
     pub spring: Vec<Vector3>,
     /// Pairs whose first particle is i: first_offsets[i]..first_offsets[i+1].
     pub first_offsets: Vec<u32>,
-    /// Pairs whose second particle is i: second_pairs[second_offsets[i]..second_offsets[i+1]].
-    pub second_offsets: Vec<u32>,
-    pub second_pairs: Vec<u32>,
+    /// Particles per force block ([`force_block`]).
+    pub block_size: usize,
+    /// Pairs reaching from one force block into a later one ("deferred"), numbered in pair
+    /// order: those of block b are deferred_start[b]..deferred_start[b + 1].
+    pub deferred_start: Vec<u32>,
+    /// Deferred pairs whose second particle is i:
+    /// deferred_of[deferred_offsets[i]..deferred_offsets[i + 1]], ascending.
+    pub deferred_offsets: Vec<u32>,
+    pub deferred_of: Vec<u32>,
     /// Wall candidates, MAX_WALL_CONTACTS per particle; `wall_count[i]` of them are used.
     pub wall_count: Vec<u8>,
     pub wall_contacts: Vec<WallContact>,
@@ -83,6 +105,51 @@ impl ContactSet {
 
     pub fn pair_count(&self) -> usize {
         self.first.len()
+    }
+
+    /// Pairs whose second particle's half is deferred to the gather (see [`force_block`]).
+    pub fn deferred_count(&self) -> usize {
+        self.deferred_of.len()
+    }
+
+    /// Numbers the pairs that cross a force-block boundary, and lists them by second particle.
+    fn number_deferred_pairs(&mut self, n: usize, cursor: &mut Vec<u32>) {
+        let block = force_block(n);
+        self.block_size = block;
+        let blocks = n.div_ceil(block);
+        self.deferred_start.clear();
+        self.deferred_offsets.clear();
+        self.deferred_offsets.resize(n + 1, 0);
+        let mut deferred = 0u32;
+        for b in 0..blocks {
+            self.deferred_start.push(deferred);
+            let end = ((b + 1) * block).min(n);
+            let pairs = self.first_offsets[b * block] as usize..self.first_offsets[end] as usize;
+            for &j in &self.second[pairs] {
+                if j as usize >= end {
+                    self.deferred_offsets[j as usize + 1] += 1;
+                    deferred += 1;
+                }
+            }
+        }
+        self.deferred_start.push(deferred);
+        for i in 0..n {
+            self.deferred_offsets[i + 1] += self.deferred_offsets[i];
+        }
+        self.deferred_of.clear();
+        self.deferred_of.resize(deferred as usize, 0);
+        cursor.clear();
+        cursor.extend_from_slice(&self.deferred_offsets[..n]);
+        let mut number = 0u32;
+        for (k, &j) in self.second.iter().enumerate() {
+            let end = ((self.first[k] as usize / block + 1) * block).min(n);
+            if j as usize >= end {
+                let slot = &mut cursor[j as usize];
+                self.deferred_of[*slot as usize] = number;
+                *slot += 1;
+                number += 1;
+            }
+        }
     }
 
     /// What the drift must watch for the list to stay valid: each active particle's
@@ -253,27 +320,7 @@ impl ContactSet {
         }
         self.first_offsets.push(self.first.len() as u32);
 
-        // Pairs by their second particle, in pair order.
-        self.second_offsets.clear();
-        self.second_offsets.resize(n + 1, 0);
-        for &j in &self.second {
-            self.second_offsets[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            self.second_offsets[i + 1] += self.second_offsets[i];
-        }
-        self.second_pairs.clear();
-        self.second_pairs.resize(self.first.len(), 0);
-        {
-            let cursor = &mut scratch.particle_cell; // reuse as a cursor array
-            cursor.clear();
-            cursor.extend_from_slice(&self.second_offsets[..n]);
-            for (k, &j) in self.second.iter().enumerate() {
-                let slot = &mut cursor[j as usize];
-                self.second_pairs[*slot as usize] = k as u32;
-                *slot += 1;
-            }
-        }
+        self.number_deferred_pairs(n, &mut scratch.particle_cell);
 
         // Wall candidates, history merged by wall id, in place: each particle's old slots are
         // copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second

@@ -18,9 +18,6 @@ macro_rules! par_chunks_mut {
 
 pub(crate) use par_chunks_mut;
 
-/// Elements per piece when a loop is split across threads.
-const PARALLEL_CHUNK: usize = 256;
-
 /// Runs the step on a pool of `threads` workers (0 = all cores), or inline on the calling
 /// thread for one worker (then loops are never split, so the pool is not involved at all and
 /// no thread hand-off is paid per step).
@@ -66,12 +63,17 @@ impl WorkerPool {
         self.threads.max(1)
     }
 
-    /// Elements per piece of the chunked loops: one piece (never split) with one worker.
-    pub fn chunk(&self) -> usize {
-        if self.threads() <= 1 {
+    /// Elements per piece of the chunked loops over `len` elements: one piece per worker (one
+    /// piece, never split, with one worker). One contiguous piece each, rather than many small
+    /// ones, because with rayon's `join` the calling worker keeps the first piece and the other
+    /// takes the second, stage after stage: each particle's data stays in one core's cache, and
+    /// a stage costs one hand-off instead of one per piece.
+    pub fn chunk(&self, len: usize) -> usize {
+        let threads = self.threads();
+        if threads <= 1 {
             usize::MAX
         } else {
-            PARALLEL_CHUNK
+            len.div_ceil(threads).max(1)
         }
     }
 
@@ -86,4 +88,41 @@ impl WorkerPool {
         }
         f()
     }
+}
+
+/// Work that splits into numbered blocks: `split_at(b)` cuts it into blocks before `b` and
+/// from `b` on (each part keeps its own absolute block numbers).
+pub(crate) trait Blocks: Sized + Send {
+    fn split_at(self, block: usize) -> (Self, Self);
+}
+
+/// Runs `work` on each block of `blocks`, split in halves across the pool's threads when
+/// `parallel` (by `rayon::join`, which needs no allocation), or one after the other.
+pub(crate) fn for_each_block<T: Blocks>(
+    parallel: bool,
+    blocks: std::ops::Range<usize>,
+    items: T,
+    work: &(impl Fn(usize, T) + Sync),
+) {
+    if blocks.is_empty() {
+        return;
+    }
+    #[cfg(feature = "parallel")]
+    if parallel && blocks.len() > 1 {
+        let middle = blocks.start + blocks.len() / 2;
+        let (left, right) = items.split_at(middle);
+        rayon::join(
+            || for_each_block(true, blocks.start..middle, left, work),
+            || for_each_block(true, middle..blocks.end, right, work),
+        );
+        return;
+    }
+    let _ = parallel;
+    let mut rest = items;
+    for b in blocks.start..blocks.end - 1 {
+        let (head, tail) = rest.split_at(b + 1);
+        work(b, head);
+        rest = tail;
+    }
+    work(blocks.end - 1, rest);
 }

@@ -14,7 +14,7 @@ use crate::neighbors::{ContactSet, NeighborScratch, MAX_WALL_CONTACTS};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
-use crate::parallel::{par_chunks_mut, WorkerPool};
+use crate::parallel::{for_each_block, par_chunks_mut, Blocks, WorkerPool};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
 
@@ -105,24 +105,34 @@ impl StageTimings {
     }
 }
 
-/// Per-pair result of the pair stage, gathered per particle in a fixed order afterwards
-/// (which keeps the sums independent of the thread count).
+/// What the contact law gives one pair: the force on its first particle (the second receives
+/// the opposite), the torque on each, and the overlap.
 #[derive(Clone, Copy, Debug)]
 struct PairOutput<S: Space> {
     force: S::Linear,
     torque_first: S::Angular,
     torque_second: S::Angular,
-    /// Overlap (m); divided by the radius per particle in the gather, which gives the same
-    /// worst overlap / smaller radius as a division per pair.
+    /// Overlap (m); divided by the radius per particle, which gives the same worst overlap /
+    /// smaller radius as a division per pair.
     overlap: Real,
 }
 
-impl<S: Space> Default for PairOutput<S> {
+/// The second particle's half of a pair that reaches into a later force block, left for that
+/// particle's gather (see [`crate::neighbors::force_block`]).
+#[derive(Clone, Copy, Debug)]
+struct DeferredHalf<S: Space> {
+    /// Force on the pair's first particle: the second receives its opposite.
+    force: S::Linear,
+    /// Torque on the second particle.
+    torque: S::Angular,
+    overlap: Real,
+}
+
+impl<S: Space> Default for DeferredHalf<S> {
     fn default() -> Self {
         Self {
             force: S::Linear::zeros(),
-            torque_first: S::Angular::zeros(),
-            torque_second: S::Angular::zeros(),
+            torque: S::Angular::zeros(),
             overlap: 0.0,
         }
     }
@@ -133,10 +143,11 @@ impl<S: Space> Default for PairOutput<S> {
 pub struct Pipeline {
     pool: WorkerPool,
     neighbor_scratch: NeighborScratch,
-    pair_output: Vec<PairOutput<Space3>>,
-    /// The same in planar mode: half the size, and half the arithmetic to fill.
-    planar_output: Vec<PairOutput<Planar>>,
-    /// Worst overlap fraction of each particle this step (NaN: non-finite force).
+    deferred: Vec<DeferredHalf<Space3>>,
+    /// The same in planar mode: half the size.
+    planar_deferred: Vec<DeferredHalf<Planar>>,
+    /// Worst overlap of each particle this step: in metres after the pair stage, then as a
+    /// fraction of the radius (NaN: non-finite force).
     health: Vec<Real>,
     pub timings: StageTimings,
 }
@@ -253,138 +264,312 @@ pub struct World {
     pipeline: Pipeline,
 }
 
-/// The pair stage: the contact law on every listed pair, in space `S`, results to `outputs`.
-fn pair_stage<S: Space>(
-    particles: &ParticleSet,
-    contacts: &mut ContactSet,
-    materials: &MaterialTable,
-    dt: Real,
-    chunk: usize,
-    outputs: &mut Vec<PairOutput<S>>,
-) {
-    outputs.resize(contacts.pair_count(), PairOutput::default());
-    let ParticleSet {
-        position,
-        velocity,
-        angular_velocity,
-        radius,
-        mass,
-        material,
-        ..
-    } = particles;
-    // Slices of one common length n, not Vecs: once `i < n` is checked for one array the
-    // optimiser drops the same check for the others (one bounds check per particle, not six).
-    // (The slicing is redone inside the loop's closure, where the optimiser can see it.)
-    let n = position.len();
-    let ContactSet {
-        first,
-        second,
-        spring,
-        ..
-    } = contacts;
-    let (first, second) = (first.as_slice(), second.as_slice());
-    let chunk = chunk.max(1);
-    par_chunks_mut!(spring, chunk)
-        .zip(par_chunks_mut!(outputs, chunk))
-        .enumerate()
-        .for_each(|(c, (springs, outputs))| {
-            let (position, velocity, angular_velocity, radius, mass, material) = (
-                &position[..n],
-                &velocity[..n],
-                &angular_velocity[..n],
-                &radius[..n],
-                &mass[..n],
-                &material[..n],
-            );
-            let start = c * chunk;
-            let len = springs.len();
-            let (outputs, first, second) = (
-                &mut outputs[..len],
-                &first[start..start + len],
-                &second[start..start + len],
-            );
-            for k in 0..len {
-                let (i, j) = (first[k] as usize, second[k] as usize);
-                let offset = S::linear(&position[i]) - S::linear(&position[j]);
-                let reach = radius[i] + radius[j];
-                let distance_sq = offset.norm_squared();
-                if distance_sq >= reach * reach {
-                    springs[k] = Vector3::zeros();
-                    outputs[k] = PairOutput::default();
-                    continue;
-                }
-                // The root and the division both start from d², side by side, rather than one
-                // after the other as in 1/√(d²): every later operation waits for the normal.
-                let (distance, normal) = if distance_sq > 0.0 {
-                    let distance = distance_sq.sqrt();
-                    let inverse_distance_sq = 1.0 / distance_sq;
-                    (distance, offset * (distance * inverse_distance_sq))
-                } else {
-                    (0.0, S::fallback_normal())
-                };
-                let overlap = reach - distance;
-                // Lever arms to the contact point, which sits in the middle of the overlap.
-                let lever_i = radius[i] - 0.5 * overlap;
-                let lever_j = radius[j] - 0.5 * overlap;
-                let (spin_i, spin_j) = (
-                    S::angular(&angular_velocity[i]),
-                    S::angular(&angular_velocity[j]),
-                );
-                let relative_velocity = S::linear(&velocity[i])
-                    - S::linear(&velocity[j])
-                    - S::spin_velocity(spin_i * lever_i + spin_j * lever_j, normal);
-                let law = materials.particle_pair(material[i], material[j]);
-                let kinematics = ContactKinematics::<S> {
-                    normal,
-                    overlap,
-                    relative_velocity,
-                    relative_angular_velocity: spin_i - spin_j,
-                    effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
-                    effective_radius: radius[i] * radius[j] / reach,
-                };
-                let mut history = S::linear(&springs[k]);
-                let result = contact::evaluate(law, &kinematics, &mut history, dt);
-                springs[k] = S::linear_to_3d(history);
-                // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would
-                // be a moment about the origin): the tangential force acts at the contact
-                // point.
-                let arm = S::moment(normal, result.tangential_force);
-                outputs[k] = PairOutput {
-                    force: result.force,
-                    torque_first: -(arm * lever_i) + result.rolling_torque,
-                    torque_second: -(arm * lever_j) - result.rolling_torque,
-                    overlap,
-                };
-            }
-        });
+/// The particle arrays the contact law reads, all of one length.
+#[derive(Clone, Copy)]
+struct PairInputs<'a> {
+    position: &'a [Vector3],
+    velocity: &'a [Vector3],
+    angular_velocity: &'a [Vector3],
+    radius: &'a [Real],
+    mass: &'a [Real],
+    material: &'a [u16],
 }
 
-/// The particle stage: each particle gathers its pair results in a fixed order (so the sums do
-/// not depend on the thread count), adds its wall contacts and gravity.
-struct ParticleStage<'a> {
+impl PairInputs<'_> {
+    /// Whether pair (i, j) touches: the offset from j to i and its squared length, when so.
+    #[inline(always)]
+    fn touching<S: Space>(&self, i: usize, j: usize) -> Option<(S::Linear, Real)> {
+        let offset = S::linear(&self.position[i]) - S::linear(&self.position[j]);
+        let reach = self.radius[i] + self.radius[j];
+        let distance_sq = offset.norm_squared();
+        (distance_sq < reach * reach).then_some((offset, distance_sq))
+    }
+
+    /// The contact law on a touching pair (i, j) in space `S` ([`Self::touching`] gave the
+    /// offset and d²), advancing its spring.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn contact<S: Space>(
+        &self,
+        i: usize,
+        j: usize,
+        (offset, distance_sq): (S::Linear, Real),
+        materials: &MaterialTable,
+        spring: &mut Vector3,
+        dt: Real,
+    ) -> PairOutput<S> {
+        let Self {
+            velocity,
+            angular_velocity,
+            radius,
+            mass,
+            material,
+            ..
+        } = *self;
+        let reach = radius[i] + radius[j];
+        // The root and the division both start from d², side by side, rather than one after
+        // the other as in 1/√(d²): every later operation waits for the normal.
+        let (distance, normal) = if distance_sq > 0.0 {
+            let distance = distance_sq.sqrt();
+            let inverse_distance_sq = 1.0 / distance_sq;
+            (distance, offset * (distance * inverse_distance_sq))
+        } else {
+            (0.0, S::fallback_normal())
+        };
+        let overlap = reach - distance;
+        // Lever arms to the contact point, which sits in the middle of the overlap.
+        let lever_i = radius[i] - 0.5 * overlap;
+        let lever_j = radius[j] - 0.5 * overlap;
+        let (spin_i, spin_j) = (
+            S::angular(&angular_velocity[i]),
+            S::angular(&angular_velocity[j]),
+        );
+        let relative_velocity = S::linear(&velocity[i])
+            - S::linear(&velocity[j])
+            - S::spin_velocity(spin_i * lever_i + spin_j * lever_j, normal);
+        let law = materials.particle_pair(material[i], material[j]);
+        let kinematics = ContactKinematics::<S> {
+            normal,
+            overlap,
+            relative_velocity,
+            relative_angular_velocity: spin_i - spin_j,
+            effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
+            effective_radius: radius[i] * radius[j] / reach,
+        };
+        let mut history = S::linear(spring);
+        let result = contact::evaluate(law, &kinematics, &mut history, dt);
+        *spring = S::linear_to_3d(history);
+        // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would be a
+        // moment about the origin): the tangential force acts at the contact point.
+        let arm = S::moment(normal, result.tangential_force);
+        PairOutput {
+            force: result.force,
+            torque_first: -(arm * lever_i) + result.rolling_torque,
+            torque_second: -(arm * lever_j) - result.rolling_torque,
+            overlap,
+        }
+    }
+}
+
+/// One force block's share of the pair stage: its particles' sums and its pairs' springs and
+/// deferred halves. Offsets are absolute (particle, pair, deferred slot of the first entry).
+struct PairBlock<'a, S: Space> {
+    first_particle: usize,
+    first_pair: usize,
+    first_deferred: usize,
+    force: &'a mut [Vector3],
+    torque: &'a mut [Vector3],
+    worst_overlap: &'a mut [Real],
+    springs: &'a mut [Vector3],
+    deferred: &'a mut [DeferredHalf<S>],
+    block_size: usize,
+    first_offsets: &'a [u32],
+    deferred_start: &'a [u32],
+}
+
+impl<S: Space> Blocks for PairBlock<'_, S> {
+    fn split_at(self, block: usize) -> (Self, Self) {
+        let end = self.first_particle + self.force.len();
+        let particle = (block * self.block_size).min(end);
+        let pair = self.first_offsets[particle] as usize;
+        let deferred = self.deferred_start[block] as usize;
+        let (force, force_rest) = self.force.split_at_mut(particle - self.first_particle);
+        let (torque, torque_rest) = self.torque.split_at_mut(particle - self.first_particle);
+        let (worst, worst_rest) = self
+            .worst_overlap
+            .split_at_mut(particle - self.first_particle);
+        let (springs, springs_rest) = self.springs.split_at_mut(pair - self.first_pair);
+        let (halves, halves_rest) = self.deferred.split_at_mut(deferred - self.first_deferred);
+        (
+            Self {
+                force,
+                torque,
+                worst_overlap: worst,
+                springs,
+                deferred: halves,
+                ..self
+            },
+            Self {
+                first_particle: particle,
+                first_pair: pair,
+                first_deferred: deferred,
+                force: force_rest,
+                torque: torque_rest,
+                worst_overlap: worst_rest,
+                springs: springs_rest,
+                deferred: halves_rest,
+                ..self
+            },
+        )
+    }
+}
+
+/// The two force stages: the pairs, block by block, then each particle's deferred halves, walls
+/// and health. Each particle sums gravity, then its pairs within its block in pair order, then
+/// its deferred halves in pair order, then its walls: the same order for any thread count.
+struct ForceStage<'a> {
     walls: &'a WallSet,
     materials: &'a MaterialTable,
     gravity: Vector3,
     dt: Real,
+    parallel: bool,
     chunk: usize,
 }
 
-impl ParticleStage<'_> {
-    fn run<S: Space>(
+impl<'a> ForceStage<'a> {
+    fn new(
+        walls: &'a WallSet,
+        materials: &'a MaterialTable,
+        settings: &SolverSettings,
+        pool: &WorkerPool,
+        particles: usize,
+    ) -> Self {
+        Self {
+            walls,
+            materials,
+            gravity: settings.gravity,
+            dt: settings.time_step,
+            parallel: pool.threads() > 1,
+            chunk: pool.chunk(particles),
+        }
+    }
+
+    fn pairs<S: Space>(
         &self,
         particles: &mut ParticleSet,
         contacts: &mut ContactSet,
-        pair_output: &[PairOutput<S>],
-        health: &mut Vec<Real>,
+        deferred: &mut Vec<DeferredHalf<S>>,
+        worst_overlap: &mut Vec<Real>,
     ) {
-        let ParticleStage {
-            walls,
+        let ForceStage {
             materials,
             gravity,
             dt,
-            chunk,
+            ..
         } = *self;
-        health.resize(particles.len(), 0.0);
+        let n = particles.len();
+        deferred.resize(contacts.deferred_count(), DeferredHalf::default());
+        worst_overlap.resize(n, 0.0);
+        let ParticleSet {
+            position,
+            velocity,
+            angular_velocity,
+            force,
+            torque,
+            radius,
+            mass,
+            material,
+            ..
+        } = particles;
+        // Slices of one common length n: once `i < n` is checked for one array the optimiser
+        // drops the same check for the others (one bounds check per particle, not six).
+        let inputs = PairInputs {
+            position: &position[..n],
+            velocity: &velocity[..n],
+            angular_velocity: &angular_velocity[..n],
+            radius: &radius[..n],
+            mass: &mass[..n],
+            material: &material[..n],
+        };
+        let ContactSet {
+            first,
+            second,
+            spring,
+            first_offsets,
+            deferred_start,
+            block_size,
+            ..
+        } = contacts;
+        let (first, second) = (first.as_slice(), second.as_slice());
+        let blocks = PairBlock::<S> {
+            first_particle: 0,
+            first_pair: 0,
+            first_deferred: 0,
+            force: &mut force[..n],
+            torque: &mut torque[..n],
+            worst_overlap: &mut worst_overlap[..n],
+            springs: spring,
+            deferred,
+            block_size: *block_size,
+            first_offsets,
+            deferred_start,
+        };
+        let block_count = n.div_ceil((*block_size).max(1));
+        for_each_block(
+            self.parallel,
+            0..block_count,
+            blocks,
+            &|_, block: PairBlock<S>| {
+                let PairBlock {
+                    first_particle,
+                    first_pair,
+                    force,
+                    torque,
+                    worst_overlap,
+                    springs,
+                    deferred,
+                    ..
+                } = block;
+                let len = force.len();
+                let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
+                let end = first_particle + len;
+                let mass = &inputs.mass[first_particle..end];
+                for a in 0..len {
+                    force[a] = S::linear_to_3d(S::linear(&(gravity * mass[a])));
+                    torque[a] = Vector3::zeros();
+                    worst_overlap[a] = 0.0;
+                }
+                let pairs = first_pair..first_pair + springs.len();
+                let (first, second) = (&first[pairs.clone()], &second[pairs]);
+                let mut slot = 0;
+                for k in 0..springs.len() {
+                    let (i, j) = (first[k] as usize, second[k] as usize);
+                    let Some(geometry) = inputs.touching::<S>(i, j) else {
+                        springs[k] = Vector3::zeros();
+                        if j >= end {
+                            deferred[slot] = DeferredHalf::default();
+                            slot += 1;
+                        }
+                        continue;
+                    };
+                    let out = inputs.contact::<S>(i, j, geometry, materials, &mut springs[k], dt);
+                    let a = i - first_particle;
+                    S::add_linear(&mut force[a], out.force);
+                    S::add_angular(&mut torque[a], out.torque_first);
+                    worst_overlap[a] = larger(worst_overlap[a], out.overlap);
+                    if j < end {
+                        let b = j - first_particle;
+                        S::add_linear(&mut force[b], -out.force);
+                        S::add_angular(&mut torque[b], out.torque_second);
+                        worst_overlap[b] = larger(worst_overlap[b], out.overlap);
+                    } else {
+                        deferred[slot] = DeferredHalf {
+                            force: out.force,
+                            torque: out.torque_second,
+                            overlap: out.overlap,
+                        };
+                        slot += 1;
+                    }
+                }
+            },
+        );
+    }
+
+    /// Per particle: the deferred halves of its pairs, its wall contacts, and its health.
+    fn particles<S: Space>(
+        &self,
+        particles: &mut ParticleSet,
+        contacts: &mut ContactSet,
+        deferred: &[DeferredHalf<S>],
+        health: &mut [Real],
+    ) {
+        let ForceStage {
+            walls,
+            materials,
+            dt,
+            chunk,
+            ..
+        } = *self;
         let ParticleSet {
             position,
             velocity,
@@ -407,17 +592,15 @@ impl ParticleStage<'_> {
             state.as_slice(),
         );
         let ContactSet {
-            first_offsets,
-            second_offsets,
-            second_pairs,
+            deferred_offsets,
+            deferred_of,
             wall_count,
             wall_contacts,
             ..
         } = contacts;
-        let (first_offsets, second_offsets, second_pairs, wall_count) = (
-            first_offsets.as_slice(),
-            second_offsets.as_slice(),
-            second_pairs.as_slice(),
+        let (deferred_offsets, deferred_of, wall_count) = (
+            deferred_offsets.as_slice(),
+            deferred_of.as_slice(),
             wall_count.as_slice(),
         );
         let chunk = chunk.max(1);
@@ -444,8 +627,7 @@ impl ParticleStage<'_> {
                     &state[range.clone()],
                 );
                 let wall_count = &wall_count[range];
-                let first_offsets = &first_offsets[start..=start + len];
-                let second_offsets = &second_offsets[start..=start + len];
+                let deferred_offsets = &deferred_offsets[start..=start + len];
                 for i in 0..len {
                     if state[i] & flags::ACTIVE == 0 {
                         forces[i] = Vector3::zeros();
@@ -453,21 +635,15 @@ impl ParticleStage<'_> {
                         health[i] = 0.0;
                         continue;
                     }
-                    let mut total_force = S::linear(&(gravity * mass[i]));
-                    let mut total_torque = S::Angular::zeros();
-                    let mut worst_overlap: Real = 0.0;
-                    let own = first_offsets[i] as usize..first_offsets[i + 1] as usize;
-                    for out in &pair_output[own] {
-                        total_force += out.force;
-                        total_torque += out.torque_first;
-                        worst_overlap = larger(worst_overlap, out.overlap);
-                    }
-                    let other = second_offsets[i] as usize..second_offsets[i + 1] as usize;
-                    for &pair in &second_pairs[other] {
-                        let out = &pair_output[pair as usize];
-                        total_force -= out.force;
-                        total_torque += out.torque_second;
-                        worst_overlap = larger(worst_overlap, out.overlap);
+                    let mut total_force = S::linear(&forces[i]);
+                    let mut total_torque = S::angular(&torques[i]);
+                    let mut worst_overlap = health[i];
+                    let own = deferred_offsets[i] as usize..deferred_offsets[i + 1] as usize;
+                    for &slot in &deferred_of[own] {
+                        let half = &deferred[slot as usize];
+                        total_force -= half.force;
+                        total_torque += half.torque;
+                        worst_overlap = larger(worst_overlap, half.overlap);
                     }
                     // Wall contacts are few: evaluated in 3D, then brought into the space
                     // (in planar mode that drops the y force and x, z torques the
@@ -528,8 +704,10 @@ impl ParticleStage<'_> {
     }
 }
 
-/// Format 2: four wall-contact slots per particle (format 1 had six).
-const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM2";
+/// Format 3: pairs numbered by force block (format 2 listed them by second particle; format 1
+/// had six wall-contact slots per particle).
+const CHECKPOINT_FORMAT: u8 = 3;
+const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM3";
 
 impl World {
     /// Advances by one time step.
@@ -554,7 +732,7 @@ impl World {
     fn step_stages(&mut self) -> Result<(), StepError> {
         let dt = self.settings.time_step;
         let planar = self.settings.planar;
-        let chunk = self.pipeline.pool.chunk();
+        let chunk = self.pipeline.pool.chunk(self.particles.len());
         let mut clock = Instant::now();
         let mut lap = |timings: &mut StageTimings, stage: Stage| {
             let now = Instant::now();
@@ -631,36 +809,48 @@ impl World {
         self.contacts.wall_motion += largest;
     }
 
+    /// Gravity and the pair forces, block by block.
     fn pair_forces(&mut self) {
-        let dt = self.settings.time_step;
-        let chunk = self.pipeline.pool.chunk();
-        let (particles, contacts, materials) =
-            (&self.particles, &mut self.contacts, &self.materials);
-        if self.settings.planar {
-            let outputs = &mut self.pipeline.planar_output;
-            pair_stage::<Planar>(particles, contacts, materials, dt, chunk, outputs);
+        let World {
+            particles,
+            walls,
+            contacts,
+            materials,
+            settings,
+            pipeline,
+            ..
+        } = self;
+        let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
+        let worst_overlap = &mut pipeline.health;
+        if settings.planar {
+            stage.pairs::<Planar>(
+                particles,
+                contacts,
+                &mut pipeline.planar_deferred,
+                worst_overlap,
+            );
         } else {
-            let outputs = &mut self.pipeline.pair_output;
-            pair_stage::<Space3>(particles, contacts, materials, dt, chunk, outputs);
+            stage.pairs::<Space3>(particles, contacts, &mut pipeline.deferred, worst_overlap);
         }
     }
 
-    /// Gathers pair forces per particle in a fixed order, adds wall contacts and gravity.
+    /// Adds each particle's deferred pair halves and wall contacts; the health check's input.
     fn particle_forces(&mut self) {
-        let stage = ParticleStage {
-            walls: &self.walls,
-            materials: &self.materials,
-            gravity: self.settings.gravity,
-            dt: self.settings.time_step,
-            chunk: self.pipeline.pool.chunk(),
-        };
-        let health = &mut self.pipeline.health;
-        if self.settings.planar {
-            let outputs = &self.pipeline.planar_output;
-            stage.run::<Planar>(&mut self.particles, &mut self.contacts, outputs, health);
+        let World {
+            particles,
+            walls,
+            contacts,
+            materials,
+            settings,
+            pipeline,
+            ..
+        } = self;
+        let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
+        let health = &mut pipeline.health;
+        if settings.planar {
+            stage.particles::<Planar>(particles, contacts, &pipeline.planar_deferred, health);
         } else {
-            let outputs = &self.pipeline.pair_output;
-            stage.run::<Space3>(&mut self.particles, &mut self.contacts, outputs, health);
+            stage.particles::<Space3>(particles, contacts, &pipeline.deferred, health);
         }
     }
 
@@ -905,13 +1095,18 @@ impl World {
             path: path.display().to_string(),
             message,
         };
-        if bytes.starts_with(b"SILODEM1") {
-            return Err(format(
-                "written by an older silo-dem (checkpoint format 1); this version reads format 2: rerun from the configuration".into(),
-            ));
-        }
         if !bytes.starts_with(CHECKPOINT_MAGIC) {
-            return Err(format("missing SILODEM2 header".into()));
+            let version = bytes
+                .strip_prefix(b"SILODEM")
+                .and_then(|rest| rest.first())
+                .filter(|digit| digit.is_ascii_digit());
+            return Err(format(match version {
+                Some(digit) => format!(
+                    "written by another silo-dem (checkpoint format {}); this version reads format {CHECKPOINT_FORMAT}: rerun from the configuration",
+                    *digit as char
+                ),
+                None => "missing SILODEM3 header".into(),
+            }));
         }
         let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..])
             .map_err(|e| format(e.to_string()))?;

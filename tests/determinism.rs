@@ -7,7 +7,11 @@ use silo_dem::World;
 use silo_dem::WorldBuilder;
 
 fn bed(threads: usize) -> World {
-    let (particles, walls) = dense_bed(600, 7, false);
+    bed_of(600, threads)
+}
+
+fn bed_of(count: usize, threads: usize) -> World {
+    let (particles, walls) = dense_bed(count, 7, false);
     WorldBuilder::new(settings(5.2711e-6, 9.81))
         .particles(particles)
         .walls(walls)
@@ -39,21 +43,32 @@ fn contacts_with_history(world: &World) -> usize {
 }
 
 #[test]
-fn one_and_two_threads_give_identical_bits() {
-    let mut one = bed(1);
-    let mut two = bed(2);
-    assert_eq!(two.threads(), 2);
+fn one_two_and_three_threads_give_identical_bits() {
+    // 2,000 spheres: four force blocks, so pairs that cross blocks (their second half is
+    // gathered later) are exercised, split across threads in different ways.
+    let mut worlds: Vec<World> = [1, 2, 3].into_iter().map(|t| bed_of(2000, t)).collect();
+    assert_eq!(worlds[1].threads(), 2);
+    assert_eq!(worlds[2].threads(), 3);
     for _ in 0..20_000 {
-        one.step().unwrap();
-        two.step().unwrap();
+        for world in &mut worlds {
+            world.step().unwrap();
+        }
     }
-    let in_contact = contacts_with_history(&one);
+    let one = &worlds[0];
+    let in_contact = contacts_with_history(one);
     println!(
-        "{} listed pairs, {in_contact} with tangential history",
-        one.contacts.pair_count()
+        "{} listed pairs ({} across force blocks), {in_contact} with tangential history",
+        one.contacts.pair_count(),
+        one.contacts.deferred_count()
     );
     assert!(in_contact > 40, "tangential history in use: {in_contact}");
-    assert_eq!(bits(&one), bits(&two));
+    assert!(
+        one.contacts.deferred_count() > 20,
+        "pairs across force blocks: {}",
+        one.contacts.deferred_count()
+    );
+    assert_eq!(bits(one), bits(&worlds[1]));
+    assert_eq!(bits(one), bits(&worlds[2]));
 }
 
 #[test]
@@ -89,6 +104,11 @@ fn checkpoint_round_trip_is_bitwise() {
     .unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
     assert!(err.contains("format 1"), "{err}");
+    assert!(err.contains("reads format 3"), "{err}");
+    // And so is one of format 2 (pairs listed by their second particle).
+    std::fs::write(&old, b"SILODEM2 and then pairs by second particle").unwrap();
+    let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
+    assert!(err.contains("format 2"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -150,6 +150,10 @@ pub trait Space: Copy + Send + Sync + 'static {
     fn rolling_part(w: Self::Angular, n: Self::Linear) -> Self::Angular;
     /// The normal used when two centres coincide.
     fn fallback_normal() -> Self::Linear;
+    /// Adds `v` to a 3D sum, touching only the components the space has (the others stay
+    /// as they are: zero in planar mode).
+    fn add_linear(sum: &mut Vector3, v: Self::Linear);
+    fn add_angular(sum: &mut Vector3, w: Self::Angular);
 }
 
 /// Full 3D.
@@ -190,6 +194,14 @@ impl Space for Space3 {
     #[inline(always)]
     fn fallback_normal() -> Vector3 {
         Vector3::z()
+    }
+    #[inline(always)]
+    fn add_linear(sum: &mut Vector3, v: Vector3) {
+        *sum += v;
+    }
+    #[inline(always)]
+    fn add_angular(sum: &mut Vector3, w: Vector3) {
+        *sum += w;
     }
 }
 
@@ -237,6 +249,15 @@ impl Space for Planar {
     #[inline(always)]
     fn fallback_normal() -> PlaneVector {
         PlaneVector { x: 0.0, z: 1.0 }
+    }
+    #[inline(always)]
+    fn add_linear(sum: &mut Vector3, v: PlaneVector) {
+        sum.x += v.x;
+        sum.z += v.z;
+    }
+    #[inline(always)]
+    fn add_angular(sum: &mut Vector3, w: Real) {
+        sum.y += w;
     }
 }
 

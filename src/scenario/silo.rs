@@ -621,7 +621,7 @@ impl Silo {
             let columns = (half / spacing).ceil() as i64 + 1;
             // Sites of this layer, nearest the axis first, so that a partial top layer stays
             // centred.
-            let mut ring: Vec<(Real, Real)> = Vec::new();
+            let mut ring: Vec<(Real, Real, [u32; 3])> = Vec::new();
             for iy in -columns..=columns {
                 for ix in -columns..=columns {
                     let (x, y) = (ix as Real * spacing + offset, iy as Real * spacing + offset);
@@ -635,7 +635,8 @@ impl Silo {
                                 .is_none_or(|hit| hit.distance > room)
                         });
                     if clear {
-                        ring.push((x, y));
+                        let cell = [(ix + columns) as u32, (iy + columns) as u32, layer as u32];
+                        ring.push((x, y, cell));
                     }
                 }
             }
@@ -644,16 +645,20 @@ impl Silo {
                     .total_cmp(&(b.0 * b.0 + b.1 * b.1))
                     .then(a.1.atan2(a.0).total_cmp(&b.1.atan2(b.0)))
             });
-            for (x, y) in ring {
+            for (x, y, cell) in ring {
                 if sites.len() == count {
                     break;
                 }
-                sites.push((x, y, z));
+                sites.push((x, y, z, cell));
             }
             layer += 1;
         }
+        // Numbered along a Z-order (Morton) curve of the lattice: neighbours get nearby
+        // numbers, so most pairs fall in one force block and the particle data they touch sits
+        // together in memory (layer by layer, a layer's ~2,000 sites apart, they would not).
+        sites.sort_by_key(|site| morton_key(site.3));
         let mut particles = ParticleSet::new();
-        for (k, (x, y, z)) in sites.into_iter().enumerate() {
+        for (k, (x, y, z, _)) in sites.into_iter().enumerate() {
             let mut jit = || (next_random(&mut rng) - 0.5) * 2.0 * jitter;
             let (dx, dy, dz) = (jit(), jit(), jit());
             let velocity = vec3(
@@ -795,7 +800,7 @@ impl Silo {
             "particles": config.particles, "contact": config.contact, "time_step_s": config.time_step_s,
             "gravity": config.gravity_m_per_s2, "solver": { "skin": config.solver.skin_fraction },
             "fill": { "ke": config.fill.settle_kinetic_energy_j, "max": config.fill.max_settle_time_s, "layers": config.fill.colour_layers },
-            "pressure": config.pressure, "seed": config.seed, "version": 3,
+            "pressure": config.pressure, "seed": config.seed, "version": 4,
         });
         // FNV-1a 64 over the canonical JSON text.
         let text = shaping.to_string();
@@ -1111,5 +1116,43 @@ impl Silo {
         silo.insert_kinematics.max_angle_rate_deg = config.insert.max_angle_rate_deg_per_s;
         silo.config = config.clone();
         Ok(silo)
+    }
+}
+
+/// Z-order (Morton) key of a lattice cell: the bits of its three indices interleaved.
+fn morton_key(cell: [u32; 3]) -> u64 {
+    // Spreads the low 21 bits of v to every third bit.
+    fn spread(v: u32) -> u64 {
+        let mut x = u64::from(v) & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f_0000_0000_ffff;
+        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    spread(cell[0]) | spread(cell[1]) << 1 | spread(cell[2]) << 2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::morton_key;
+
+    #[test]
+    fn morton_key_interleaves_the_three_indices() {
+        assert_eq!(morton_key([1, 0, 0]), 1);
+        assert_eq!(morton_key([0, 1, 0]), 2);
+        assert_eq!(morton_key([0, 0, 1]), 4);
+        assert_eq!(morton_key([3, 3, 3]), 63);
+        assert_eq!(morton_key([0, 0, 2]), 32);
+        // The largest index kept (21 bits) lands in the top bits.
+        let top = (1u32 << 21) - 1;
+        assert_eq!(morton_key([top, top, top]), (1u64 << 63) - 1);
+        // An aligned 2×2×2 cube is one run of 8 consecutive keys.
+        let mut cube: Vec<u64> = (0..8)
+            .map(|k| morton_key([2 + (k & 1), 4 + ((k >> 1) & 1), 6 + ((k >> 2) & 1)]))
+            .collect();
+        cube.sort_unstable();
+        assert!(cube.windows(2).all(|w| w[1] == w[0] + 1), "{cube:?}");
     }
 }
