@@ -32,20 +32,24 @@ pub enum ConfigError {
 /// The solver stopped because the state went bad.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum StepError {
-    #[error("step {step}: particle {particle} has a non-finite {quantity}; likely cause: {cause}")]
+    #[error("step {step}: particle {particle} has a non-finite {quantity}; likely cause: {cause}{checkpoint}")]
     NonFinite {
         step: u64,
         particle: usize,
         quantity: &'static str,
         cause: String,
+        /// Where the state was saved ("; its state is saved in …"), or empty.
+        checkpoint: String,
     },
-    #[error("step {step}: overlap of {overlap_fraction:.3} of the smaller radius between {between} exceeds the limit {limit}; likely cause: {cause}")]
+    #[error("step {step}: overlap of {overlap_fraction:.3} of the smaller radius between {between} exceeds the limit {limit}; likely cause: {cause}{checkpoint}")]
     ExcessiveOverlap {
         step: u64,
         between: String,
         overlap_fraction: f64,
         limit: f64,
         cause: String,
+        /// Where the state was saved ("; its state is saved in …"), or empty.
+        checkpoint: String,
     },
     #[error(
         "step {step}: particle {particle} is in contact with more than {capacity} walls at once"

@@ -27,25 +27,17 @@ pub fn kick_and_drift(
     watch: Option<DisplacementWatch>,
 ) -> bool {
     if planar {
-        half_step::<true, true>(particles, dt, chunk, watch)
+        half_step::<true>(particles, dt, chunk, watch)
     } else {
-        half_step::<false, true>(particles, dt, chunk, watch)
+        half_step::<false>(particles, dt, chunk, watch)
     }
 }
 
-/// v ← v + ½Δt a with the new forces (the second half).
-pub fn kick(particles: &mut ParticleSet, dt: Real, planar: bool, chunk: usize) {
-    if planar {
-        half_step::<true, false>(particles, dt, chunk, None);
-    } else {
-        half_step::<false, false>(particles, dt, chunk, None);
-    }
-}
-
-/// Half a kick, then a drift if `DRIFT`. Monomorphised per mode, and run over chunks whose
-/// arrays are all sliced to one length first, so that the inner loop has no mode tests and no
-/// bounds checks.
-fn half_step<const PLANAR: bool, const DRIFT: bool>(
+/// Half a kick, then the drift. Monomorphised per mode, and run over chunks whose arrays are
+/// all sliced to one length first, so that the inner loop has no mode tests and no bounds
+/// checks. (The closing half-kick, v ← v + ½Δt a with the new forces, is done by the world's
+/// particle stage as each particle's forces are summed: [`half_kick`].)
+fn half_step<const PLANAR: bool>(
     particles: &mut ParticleSet,
     dt: Real,
     chunk: usize,
@@ -89,15 +81,14 @@ fn half_step<const PLANAR: bool, const DRIFT: bool>(
             );
             // Two loops, so that the unwatched one carries no test for the watch.
             match &watch {
-                Some(watch) if DRIFT => {
+                Some(watch) => {
                     let reference = &watch.reference[range][..len];
                     let mut largest_sq: Real = 0.0;
                     for k in 0..len {
                         if state[k] & flags::ACTIVE != 0 {
                             let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
-                            advance::<PLANAR, DRIFT>(
-                                &mut x[k], &mut v[k], &mut w[k], &f[k], &t[k], a, alpha, dt,
-                            );
+                            half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
+                            x[k] += v[k] * dt;
                             largest_sq = larger(largest_sq, (x[k] - reference[k]).norm_squared());
                         }
                     }
@@ -107,9 +98,8 @@ fn half_step<const PLANAR: bool, const DRIFT: bool>(
                     for k in 0..len {
                         if state[k] & flags::ACTIVE != 0 {
                             let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
-                            advance::<PLANAR, DRIFT>(
-                                &mut x[k], &mut v[k], &mut w[k], &f[k], &t[k], a, alpha, dt,
-                            );
+                            half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
+                            x[k] += v[k] * dt;
                         }
                     }
                     false
@@ -122,18 +112,16 @@ fn half_step<const PLANAR: bool, const DRIFT: bool>(
     moved > 0
 }
 
-/// Half a kick of one particle with accelerations `a`·f and `alpha`·t, then the drift.
+/// Half a kick of one particle with accelerations `a`·f and `alpha`·t (a = ½Δt/m,
+/// alpha = ½Δt/I); in planar mode only in the x–z plane and about y.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn advance<const PLANAR: bool, const DRIFT: bool>(
-    x: &mut Vector3,
+pub(crate) fn half_kick<const PLANAR: bool>(
     v: &mut Vector3,
     w: &mut Vector3,
     f: &Vector3,
     t: &Vector3,
     a: Real,
     alpha: Real,
-    dt: Real,
 ) {
     if PLANAR {
         v.x += f.x * a;
@@ -143,9 +131,6 @@ fn advance<const PLANAR: bool, const DRIFT: bool>(
     } else {
         *v += f * a;
         *w += t * alpha;
-    }
-    if DRIFT {
-        *x += *v * dt;
     }
 }
 

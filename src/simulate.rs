@@ -827,6 +827,10 @@ pub fn simulate_with(
     if let (Some(dir), Some(_)) = (&options.out_dir, vtk_interval) {
         std::fs::create_dir_all(dir.join("vtk")).map_err(output_error(dir))?;
     }
+    if let Some(dir) = &options.out_dir {
+        // A run stopped as unstable leaves its last state beside its other outputs.
+        run.silo.world.settings.failure_checkpoint_dir = Some(dir.clone());
+    }
     // The whole discharge loop runs inside the solver's worker pool: with two or more
     // workers that saves a thread hand-off on every step.
     let pool = run.silo.world.pool();

@@ -31,6 +31,9 @@ pub struct SolverSettings {
     pub max_overlap_fraction: Real,
     /// Impact speed for the Hertzian collision-time estimate.
     pub impact_speed: Real,
+    /// Where a run stopped as unstable leaves a checkpoint of its last state for inspection
+    /// (`unstable-step-N.ckpt`); None: nowhere.
+    pub failure_checkpoint_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for SolverSettings {
@@ -42,6 +45,7 @@ impl Default for SolverSettings {
             skin: 0.001,
             max_overlap_fraction: 0.5,
             impact_speed: 2.0,
+            failure_checkpoint_dir: None,
         }
     }
 }
@@ -55,19 +59,17 @@ pub enum Stage {
     PairForces,
     ParticleForces,
     WallTally,
-    Kick,
     Checks,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 7] = [
         Stage::MoveWalls,
         Stage::KickDrift,
         Stage::Neighbors,
         Stage::PairForces,
         Stage::ParticleForces,
         Stage::WallTally,
-        Stage::Kick,
         Stage::Checks,
     ];
 
@@ -77,9 +79,8 @@ impl Stage {
             Stage::MoveWalls => "move_walls",
             Stage::Neighbors => "neighbors",
             Stage::PairForces => "pair_forces",
-            Stage::ParticleForces => "particle_forces",
+            Stage::ParticleForces => "particle_forces_kick",
             Stage::WallTally => "wall_tally",
-            Stage::Kick => "kick",
             Stage::Checks => "checks",
         }
     }
@@ -88,7 +89,7 @@ impl Stage {
 /// Accumulated wall-clock time per stage.
 #[derive(Clone, Debug, Default)]
 pub struct StageTimings {
-    pub seconds: [f64; 8],
+    pub seconds: [f64; 7],
     pub steps: u64,
 }
 
@@ -555,14 +556,18 @@ impl<'a> ForceStage<'a> {
         );
     }
 
-    /// Per particle: the deferred halves of its pairs, its wall contacts, and its health.
+    /// Per particle: the deferred halves of its pairs, its wall contacts, its health (worst
+    /// overlap fraction, NaN for a non-finite force), then the closing half-kick with the
+    /// summed force (done here, while the sums are at hand, rather than in a pass of its own).
+    /// Returns whether some particle's health is beyond `overlap_limit` or NaN.
     fn particles<S: Space>(
         &self,
         particles: &mut ParticleSet,
         contacts: &mut ContactSet,
         deferred: &[DeferredHalf<S>],
         health: &mut [Real],
-    ) {
+        overlap_limit: Real,
+    ) -> bool {
         let ForceStage {
             walls,
             materials,
@@ -570,6 +575,7 @@ impl<'a> ForceStage<'a> {
             chunk,
             ..
         } = *self;
+        let half = 0.5 * dt;
         let ParticleSet {
             position,
             velocity,
@@ -578,16 +584,18 @@ impl<'a> ForceStage<'a> {
             torque,
             radius,
             mass,
+            inverse_mass,
+            inverse_inertia,
             material,
             flags: state,
             ..
         } = particles;
-        let (position, velocity, angular_velocity, radius, mass, material, state) = (
+        let (position, radius, mass, inverse_mass, inverse_inertia, material, state) = (
             position.as_slice(),
-            velocity.as_slice(),
-            angular_velocity.as_slice(),
             radius.as_slice(),
             mass.as_slice(),
+            inverse_mass.as_slice(),
+            inverse_inertia.as_slice(),
             material.as_slice(),
             state.as_slice(),
         );
@@ -607,100 +615,140 @@ impl<'a> ForceStage<'a> {
         let wall_chunk = MAX_WALL_CONTACTS * chunk.min(usize::MAX / MAX_WALL_CONTACTS);
         par_chunks_mut!(force, chunk)
             .zip(par_chunks_mut!(torque, chunk))
+            .zip(par_chunks_mut!(velocity, chunk))
+            .zip(par_chunks_mut!(angular_velocity, chunk))
             .zip(par_chunks_mut!(wall_contacts, wall_chunk))
             .zip(par_chunks_mut!(health, chunk))
             .enumerate()
-            .for_each(|(c, (((forces, torques), wall_slots), health))| {
-                let start = c * chunk;
-                let len = forces.len();
-                let (torques, health) = (&mut torques[..len], &mut health[..len]);
-                // Every per-particle array cut to this chunk: indexed by k < len, unchecked by
-                // construction.
-                let range = start..start + len;
-                let (position, velocity, angular_velocity, radius, mass, material, state) = (
-                    &position[range.clone()],
-                    &velocity[range.clone()],
-                    &angular_velocity[range.clone()],
-                    &radius[range.clone()],
-                    &mass[range.clone()],
-                    &material[range.clone()],
-                    &state[range.clone()],
-                );
-                let wall_count = &wall_count[range];
-                let deferred_offsets = &deferred_offsets[start..=start + len];
-                for i in 0..len {
-                    if state[i] & flags::ACTIVE == 0 {
-                        forces[i] = Vector3::zeros();
-                        torques[i] = Vector3::zeros();
-                        health[i] = 0.0;
-                        continue;
-                    }
-                    let mut total_force = S::linear(&forces[i]);
-                    let mut total_torque = S::angular(&torques[i]);
-                    let mut worst_overlap = health[i];
-                    let own = deferred_offsets[i] as usize..deferred_offsets[i + 1] as usize;
-                    for &slot in &deferred_of[own] {
-                        let half = &deferred[slot as usize];
-                        total_force -= half.force;
-                        total_torque += half.torque;
-                        worst_overlap = larger(worst_overlap, half.overlap);
-                    }
-                    // Wall contacts are few: evaluated in 3D, then brought into the space
-                    // (in planar mode that drops the y force and x, z torques the
-                    // integrator would ignore anyway).
-                    let slots = &mut wall_slots[i * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
-                    for slot in slots {
-                        let wall = &walls.walls[slot.wall as usize];
-                        let hit = if wall.enabled {
-                            wall.geometry.closest_point(&position[i], radius[i])
-                        } else {
-                            None
-                        };
-                        let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
-                            slot.in_contact = false;
-                            slot.spring = Vector3::zeros();
-                            slot.force = Vector3::zeros();
-                            slot.normal_force = 0.0;
+            .map(
+                |(c, (((((forces, torques), velocity), angular_velocity), wall_slots), health))| {
+                    let start = c * chunk;
+                    let len = forces.len();
+                    let (torques, velocity, angular_velocity, health) = (
+                        &mut torques[..len],
+                        &mut velocity[..len],
+                        &mut angular_velocity[..len],
+                        &mut health[..len],
+                    );
+                    // Every per-particle array cut to this chunk: indexed by k < len, unchecked by
+                    // construction.
+                    let range = start..start + len;
+                    let (position, radius, mass, inverse_mass, inverse_inertia, material, state) = (
+                        &position[range.clone()],
+                        &radius[range.clone()],
+                        &mass[range.clone()],
+                        &inverse_mass[range.clone()],
+                        &inverse_inertia[range.clone()],
+                        &material[range.clone()],
+                        &state[range.clone()],
+                    );
+                    let mut unhealthy = false;
+                    let wall_count = &wall_count[range];
+                    let deferred_offsets = &deferred_offsets[start..=start + len];
+                    for i in 0..len {
+                        if state[i] & flags::ACTIVE == 0 {
+                            forces[i] = Vector3::zeros();
+                            torques[i] = Vector3::zeros();
+                            health[i] = 0.0;
                             continue;
+                        }
+                        let mut total_force = S::linear(&forces[i]);
+                        let mut total_torque = S::angular(&torques[i]);
+                        let mut worst_overlap = health[i];
+                        let own = deferred_offsets[i] as usize..deferred_offsets[i + 1] as usize;
+                        for &slot in &deferred_of[own] {
+                            let half = &deferred[slot as usize];
+                            total_force -= half.force;
+                            total_torque += half.torque;
+                            worst_overlap = larger(worst_overlap, half.overlap);
+                        }
+                        // Wall contacts are few: evaluated in 3D, then brought into the space
+                        // (in planar mode that drops the y force and x, z torques the
+                        // integrator would ignore anyway).
+                        let slots =
+                            &mut wall_slots[i * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
+                        for slot in slots {
+                            let wall = &walls.walls[slot.wall as usize];
+                            let hit = if wall.enabled {
+                                wall.geometry.closest_point(&position[i], radius[i])
+                            } else {
+                                None
+                            };
+                            let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
+                                slot.in_contact = false;
+                                slot.spring = Vector3::zeros();
+                                slot.force = Vector3::zeros();
+                                slot.normal_force = 0.0;
+                                continue;
+                            };
+                            let overlap = radius[i] - hit.distance;
+                            let lever = hit.distance.max(0.0);
+                            let wall_velocity = wall.velocity
+                                + wall.geometry.surface_velocity(&hit.point, hit.segment);
+                            let relative_velocity = velocity[i]
+                                - wall_velocity
+                                - (angular_velocity[i] * lever).cross(&hit.normal);
+                            let kinematics = ContactKinematics::<Space3> {
+                                normal: hit.normal,
+                                overlap,
+                                relative_velocity,
+                                relative_angular_velocity: angular_velocity[i],
+                                effective_mass: mass[i],
+                                effective_radius: radius[i],
+                            };
+                            let law = materials.wall_pair(material[i], wall.material);
+                            let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
+                            total_force += S::linear(&result.force);
+                            total_torque += S::angular(
+                                &(-hit.normal.cross(&result.tangential_force) * lever
+                                    + result.rolling_torque),
+                            );
+                            worst_overlap = larger(worst_overlap, overlap);
+                            slot.in_contact = true;
+                            slot.segment = hit.segment;
+                            slot.force = result.force;
+                            slot.normal_force = result.normal_force;
+                        }
+                        let total_force = S::linear_to_3d(total_force);
+                        let total_torque = S::angular_to_3d(total_torque);
+                        let fraction = if all_finite(&[&total_force, &position[i]]) {
+                            worst_overlap / radius[i]
+                        } else {
+                            Real::NAN
                         };
-                        let overlap = radius[i] - hit.distance;
-                        let lever = hit.distance.max(0.0);
-                        let wall_velocity =
-                            wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
-                        let relative_velocity = velocity[i]
-                            - wall_velocity
-                            - (angular_velocity[i] * lever).cross(&hit.normal);
-                        let kinematics = ContactKinematics::<Space3> {
-                            normal: hit.normal,
-                            overlap,
-                            relative_velocity,
-                            relative_angular_velocity: angular_velocity[i],
-                            effective_mass: mass[i],
-                            effective_radius: radius[i],
-                        };
-                        let law = materials.wall_pair(material[i], wall.material);
-                        let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
-                        total_force += S::linear(&result.force);
-                        total_torque += S::angular(
-                            &(-hit.normal.cross(&result.tangential_force) * lever
-                                + result.rolling_torque),
-                        );
-                        worst_overlap = larger(worst_overlap, overlap);
-                        slot.in_contact = true;
-                        slot.segment = hit.segment;
-                        slot.force = result.force;
-                        slot.normal_force = result.normal_force;
+                        unhealthy |= fraction.is_nan() || fraction > overlap_limit;
+                        health[i] = fraction;
+                        let (a, alpha) = (half * inverse_mass[i], half * inverse_inertia[i]);
+                        let (v, w) = (&mut velocity[i], &mut angular_velocity[i]);
+                        if S::PLANAR {
+                            integrator::half_kick::<true>(
+                                v,
+                                w,
+                                &total_force,
+                                &total_torque,
+                                a,
+                                alpha,
+                            );
+                        } else {
+                            integrator::half_kick::<false>(
+                                v,
+                                w,
+                                &total_force,
+                                &total_torque,
+                                a,
+                                alpha,
+                            );
+                        }
+                        forces[i] = total_force;
+                        torques[i] = total_torque;
                     }
-                    let total_force = S::linear_to_3d(total_force);
-                    health[i] = if all_finite(&[&total_force, &position[i]]) {
-                        worst_overlap / radius[i]
-                    } else {
-                        Real::NAN
-                    };
-                    forces[i] = total_force;
-                    torques[i] = S::angular_to_3d(total_torque);
-                }
-            });
+                    unhealthy
+                },
+            )
+            // Every chunk runs (no early stop, as `any` could): then the flags are combined.
+            .filter(|&unhealthy| unhealthy)
+            .count()
+            > 0
     }
 }
 
@@ -765,20 +813,21 @@ impl World {
         self.pair_forces();
         lap(&mut timings, Stage::PairForces);
 
-        self.particle_forces();
+        let unhealthy = self.particle_forces();
         lap(&mut timings, Stage::ParticleForces);
 
         self.tally_walls();
         lap(&mut timings, Stage::WallTally);
 
-        integrator::kick(&mut self.particles, dt, planar, chunk);
-        lap(&mut timings, Stage::Kick);
-
-        let checked = self.check_health();
+        let checked = if unhealthy {
+            self.check_health()
+        } else {
+            Ok(())
+        };
         lap(&mut timings, Stage::Checks);
         timings.steps += 1;
         self.pipeline.timings = timings;
-        checked?;
+        checked.map_err(|error| self.keep_failed_state(error))?;
 
         self.time += dt;
         self.step_count += 1;
@@ -834,8 +883,9 @@ impl World {
         }
     }
 
-    /// Adds each particle's deferred pair halves and wall contacts; the health check's input.
-    fn particle_forces(&mut self) {
+    /// Adds each particle's deferred pair halves and wall contacts, notes its health, and gives
+    /// it the closing half-kick. Returns whether some particle is unhealthy.
+    fn particle_forces(&mut self) -> bool {
         let World {
             particles,
             walls,
@@ -846,11 +896,12 @@ impl World {
             ..
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        let health = &mut pipeline.health;
+        let (health, limit) = (&mut pipeline.health, settings.max_overlap_fraction);
         if settings.planar {
-            stage.particles::<Planar>(particles, contacts, &pipeline.planar_deferred, health);
+            let deferred = &pipeline.planar_deferred;
+            stage.particles::<Planar>(particles, contacts, deferred, health, limit)
         } else {
-            stage.particles::<Space3>(particles, contacts, &pipeline.deferred, health);
+            stage.particles::<Space3>(particles, contacts, &pipeline.deferred, health, limit)
         }
     }
 
@@ -890,6 +941,28 @@ impl World {
         }
     }
 
+    /// Writes the state of a run stopped as unstable to the failure directory, and names the
+    /// file in the error.
+    fn keep_failed_state(&self, mut error: StepError) -> StepError {
+        let Some(dir) = &self.settings.failure_checkpoint_dir else {
+            return error;
+        };
+        let path = dir.join(format!("unstable-step-{}.ckpt", self.step_count));
+        let saved = std::fs::create_dir_all(dir)
+            .map_err(|e| e.to_string())
+            .and_then(|()| self.save_checkpoint(&path).map_err(|e| e.to_string()));
+        let note = match saved {
+            Ok(()) => format!("; its state is saved in {}", path.display()),
+            Err(e) => format!("; saving its state failed: {e}"),
+        };
+        if let StepError::NonFinite { checkpoint, .. }
+        | StepError::ExcessiveOverlap { checkpoint, .. } = &mut error
+        {
+            *checkpoint = note;
+        }
+        error
+    }
+
     fn check_health(&self) -> Result<(), StepError> {
         let limit = self.settings.max_overlap_fraction;
         let Some(i) = self
@@ -908,6 +981,7 @@ impl World {
                 particle: i,
                 quantity: "force or position",
                 cause,
+                checkpoint: String::new(),
             });
         }
         Err(StepError::ExcessiveOverlap {
@@ -919,6 +993,7 @@ impl World {
             overlap_fraction: health,
             limit,
             cause,
+            checkpoint: String::new(),
         })
     }
 

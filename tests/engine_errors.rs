@@ -100,3 +100,65 @@ fn an_unstable_run_stops_with_a_diagnostic() {
         "{err}"
     );
 }
+
+/// A sphere driven far into the floor stops the run: the error names the step, the particle
+/// and the likely cause, and the last state is saved, loadable, for inspection.
+#[test]
+fn an_unstable_run_stops_with_a_diagnostic_and_leaves_a_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("silo-dem-unstable-{}", std::process::id()));
+    let mut solver = settings(5.2711e-6, 9.81);
+    solver.failure_checkpoint_dir = Some(dir.clone());
+    let mut world = WorldBuilder::new(solver)
+        .particles(particles(&[
+            sphere(vec3(0.0, 0.0, 0.02), Vector3::zeros()),
+            // 60 m/s into the floor: the linear spring stops it only after more than a radius.
+            sphere(vec3(0.03, 0.0, 0.0040), vec3(0.0, 0.0, -60.0)),
+        ]))
+        .walls(one_wall(floor(0.1)))
+        .materials(paper_materials())
+        .build()
+        .unwrap();
+    let err = (0..2_000)
+        .try_for_each(|_| world.step())
+        .unwrap_err()
+        .to_string();
+    println!("{err}");
+    let step = world.step_count;
+    assert!(step > 0 && step < 2_000, "stopped at step {step}");
+    assert!(err.contains(&format!("step {step}")), "{err}");
+    assert!(err.contains("particle 1"), "{err}");
+    assert!(err.contains("exceeds the limit 0.5"), "{err}");
+    assert!(err.contains("likely cause: time step"), "{err}");
+    let saved = dir.join(format!("unstable-step-{step}.ckpt"));
+    assert!(err.contains(&saved.display().to_string()), "{err}");
+    let inspected = silo_dem::World::load_checkpoint(&saved, 1).unwrap();
+    assert_eq!(inspected.step_count, step);
+    assert!(inspected.particles.position[1].z < 0.0035 - 0.5 * 0.00375);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A non-finite state (here a velocity set to NaN from outside) is caught on the step it
+/// appears, by particle, not printed as garbage.
+#[test]
+fn a_non_finite_state_is_caught_by_particle() {
+    let mut world = WorldBuilder::new(settings(5.2711e-6, 9.81))
+        .particles(particles(&[
+            sphere(vec3(0.0, 0.0, 0.02), Vector3::zeros()),
+            sphere(vec3(0.03, 0.0, 0.02), Vector3::zeros()),
+            sphere(vec3(0.06, 0.0, 0.02), Vector3::zeros()),
+        ]))
+        .walls(one_wall(floor(0.1)))
+        .materials(paper_materials())
+        .build()
+        .unwrap();
+    for _ in 0..10 {
+        world.step().unwrap();
+    }
+    world.particles.velocity[2].x = f64::NAN;
+    let err = world.step().unwrap_err().to_string();
+    println!("{err}");
+    assert!(err.contains("step 10"), "{err}");
+    assert!(err.contains("particle 2 has a non-finite"), "{err}");
+    // No failure directory was set: nothing is claimed to be saved.
+    assert!(!err.contains("saved"), "{err}");
+}

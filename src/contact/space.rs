@@ -133,6 +133,8 @@ impl SubAssign for PlaneVector {
 
 /// A space: its linear and angular vector types and the products that mix them.
 pub trait Space: Copy + Send + Sync + 'static {
+    /// The x–z plane of planar mode (else full 3D).
+    const PLANAR: bool;
     /// Positions, velocities, forces.
     type Linear: ContactVector;
     /// Angular velocities, torques.
@@ -161,6 +163,7 @@ pub trait Space: Copy + Send + Sync + 'static {
 pub struct Space3;
 
 impl Space for Space3 {
+    const PLANAR: bool = false;
     type Linear = Vector3;
     type Angular = Vector3;
     #[inline(always)]
@@ -210,6 +213,7 @@ impl Space for Space3 {
 pub struct Planar;
 
 impl Space for Planar {
+    const PLANAR: bool = true;
     type Linear = PlaneVector;
     type Angular = Real;
     #[inline(always)]

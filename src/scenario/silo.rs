@@ -386,6 +386,8 @@ pub fn solver_setup(config: &Config) -> Result<(SolverSettings, MaterialTable), 
         skin: config.solver.skin_fraction * config.min_diameter_m(),
         max_overlap_fraction: config.solver.max_overlap_fraction,
         impact_speed: config.contact.hertz_reference_speed_m_per_s,
+        // `simulate --out DIR` puts it there instead.
+        failure_checkpoint_dir: Some(std::env::temp_dir().join("silo-dem")),
     };
     Ok((settings, MaterialTable::single(pp, pw)))
 }

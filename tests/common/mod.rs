@@ -83,6 +83,7 @@ pub fn settings(dt: Real, gravity: Real) -> SolverSettings {
         skin: 0.5 * RADIUS,
         max_overlap_fraction: 0.5,
         impact_speed: 1.0,
+        failure_checkpoint_dir: None,
     }
 }
 
