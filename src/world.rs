@@ -10,7 +10,7 @@ use crate::error::{CheckpointError, ConfigError, StepError};
 use crate::integrator;
 use crate::materials::{ElasticLaw, MaterialTable};
 use crate::math::{all_finite, larger, Real, Vector3};
-use crate::neighbors::{ContactSet, NeighborScratch, MAX_WALL_CONTACTS};
+use crate::neighbors::{ContactSet, NeighborScratch, WallContact, MAX_WALL_CONTACTS};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
@@ -147,6 +147,7 @@ pub struct Pipeline {
     deferred: Vec<DeferredHalf<Space3>>,
     /// The same in planar mode: half the size.
     planar_deferred: Vec<DeferredHalf<Planar>>,
+    wall_tally: BlockTally,
     /// Worst overlap of each particle this step: in metres after the pair stage, then as a
     /// fraction of the radius (NaN: non-finite force).
     health: Vec<Real>,
@@ -277,6 +278,56 @@ struct PairInputs<'a> {
 }
 
 impl PairInputs<'_> {
+    /// The contact law between particle i and the wall of `slot`, advancing the slot's spring
+    /// and noting its force; None (and the slot cleared) when they do not touch. Gives the
+    /// force, the overlap and the torque on the particle.
+    #[inline(always)]
+    fn wall_contact(
+        &self,
+        i: usize,
+        walls: &WallSet,
+        materials: &MaterialTable,
+        slot: &mut WallContact,
+        dt: Real,
+    ) -> Option<(contact::ContactForce<Space3>, Real, Vector3)> {
+        let (position, radius) = (&self.position[i], self.radius[i]);
+        let wall = &walls.walls[slot.wall as usize];
+        let hit = if wall.enabled {
+            wall.geometry.closest_point(position, radius)
+        } else {
+            None
+        };
+        let Some(hit) = hit.filter(|h| h.distance < radius) else {
+            slot.in_contact = false;
+            slot.spring = Vector3::zeros();
+            slot.force = Vector3::zeros();
+            slot.normal_force = 0.0;
+            return None;
+        };
+        let overlap = radius - hit.distance;
+        let lever = hit.distance.max(0.0);
+        let wall_velocity = wall.velocity + wall.geometry.surface_velocity(&hit.point, hit.segment);
+        let spin = self.angular_velocity[i];
+        let relative_velocity =
+            self.velocity[i] - wall_velocity - (spin * lever).cross(&hit.normal);
+        let kinematics = ContactKinematics::<Space3> {
+            normal: hit.normal,
+            overlap,
+            relative_velocity,
+            relative_angular_velocity: spin,
+            effective_mass: self.mass[i],
+            effective_radius: radius,
+        };
+        let law = materials.wall_pair(self.material[i], wall.material);
+        let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
+        let torque = -hit.normal.cross(&result.tangential_force) * lever + result.rolling_torque;
+        slot.in_contact = true;
+        slot.segment = hit.segment;
+        slot.force = result.force;
+        slot.normal_force = result.normal_force;
+        Some((result, overlap, torque))
+    }
+
     /// Whether pair (i, j) touches: the offset from j to i and its squared length, when so.
     #[inline(always)]
     fn touching<S: Space>(&self, i: usize, j: usize) -> Option<(S::Linear, Real)> {
@@ -355,6 +406,7 @@ impl PairInputs<'_> {
 /// One force block's share of the pair stage: its particles' sums and its pairs' springs and
 /// deferred halves. Offsets are absolute (particle, pair, deferred slot of the first entry).
 struct PairBlock<'a, S: Space> {
+    first_block: usize,
     first_particle: usize,
     first_pair: usize,
     first_deferred: usize,
@@ -363,9 +415,20 @@ struct PairBlock<'a, S: Space> {
     worst_overlap: &'a mut [Real],
     springs: &'a mut [Vector3],
     deferred: &'a mut [DeferredHalf<S>],
+    /// MAX_WALL_CONTACTS slots per particle.
+    wall_slots: &'a mut [WallContact],
+    /// Per block, each wall segment's normal force and force from this block's particles.
+    tally: SegmentTally<'a>,
     block_size: usize,
     first_offsets: &'a [u32],
     deferred_start: &'a [u32],
+}
+
+/// Wall-segment sums of some blocks, `segments` entries per block.
+struct SegmentTally<'a> {
+    segments: usize,
+    normal_force: &'a mut [Real],
+    force: &'a mut [Vector3],
 }
 
 impl<S: Space> Blocks for PairBlock<'_, S> {
@@ -381,6 +444,13 @@ impl<S: Space> Blocks for PairBlock<'_, S> {
             .split_at_mut(particle - self.first_particle);
         let (springs, springs_rest) = self.springs.split_at_mut(pair - self.first_pair);
         let (halves, halves_rest) = self.deferred.split_at_mut(deferred - self.first_deferred);
+        let (slots, slots_rest) = self
+            .wall_slots
+            .split_at_mut((particle - self.first_particle) * MAX_WALL_CONTACTS);
+        let segments = self.tally.segments;
+        let tally_cut = (block - self.first_block) * segments;
+        let (normal, normal_rest) = self.tally.normal_force.split_at_mut(tally_cut);
+        let (tally_force, tally_force_rest) = self.tally.force.split_at_mut(tally_cut);
         (
             Self {
                 force,
@@ -388,9 +458,16 @@ impl<S: Space> Blocks for PairBlock<'_, S> {
                 worst_overlap: worst,
                 springs,
                 deferred: halves,
+                wall_slots: slots,
+                tally: SegmentTally {
+                    segments,
+                    normal_force: normal,
+                    force: tally_force,
+                },
                 ..self
             },
             Self {
+                first_block: block,
                 first_particle: particle,
                 first_pair: pair,
                 first_deferred: deferred,
@@ -399,6 +476,12 @@ impl<S: Space> Blocks for PairBlock<'_, S> {
                 worst_overlap: worst_rest,
                 springs: springs_rest,
                 deferred: halves_rest,
+                wall_slots: slots_rest,
+                tally: SegmentTally {
+                    segments,
+                    normal_force: normal_rest,
+                    force: tally_force_rest,
+                },
                 ..self
             },
         )
@@ -441,8 +524,10 @@ impl<'a> ForceStage<'a> {
         contacts: &mut ContactSet,
         deferred: &mut Vec<DeferredHalf<S>>,
         worst_overlap: &mut Vec<Real>,
+        tally: &mut BlockTally,
     ) {
         let ForceStage {
+            walls,
             materials,
             gravity,
             dt,
@@ -451,6 +536,8 @@ impl<'a> ForceStage<'a> {
         let n = particles.len();
         deferred.resize(contacts.deferred_count(), DeferredHalf::default());
         worst_overlap.resize(n, 0.0);
+        let block_count = n.div_ceil(contacts.block_size.max(1));
+        tally.prepare(walls, block_count);
         let ParticleSet {
             position,
             velocity,
@@ -460,8 +547,10 @@ impl<'a> ForceStage<'a> {
             radius,
             mass,
             material,
+            flags: state,
             ..
         } = particles;
+        let state = &state[..n];
         // Slices of one common length n: once `i < n` is checked for one array the optimiser
         // drops the same check for the others (one bounds check per particle, not six).
         let inputs = PairInputs {
@@ -479,10 +568,14 @@ impl<'a> ForceStage<'a> {
             first_offsets,
             deferred_start,
             block_size,
+            wall_count,
+            wall_contacts,
             ..
         } = contacts;
-        let (first, second) = (first.as_slice(), second.as_slice());
+        let (first, second, wall_count) = (first.as_slice(), second.as_slice(), &wall_count[..n]);
+        let segment_start = tally.segment_start.as_slice();
         let blocks = PairBlock::<S> {
+            first_block: 0,
             first_particle: 0,
             first_pair: 0,
             first_deferred: 0,
@@ -491,11 +584,16 @@ impl<'a> ForceStage<'a> {
             worst_overlap: &mut worst_overlap[..n],
             springs: spring,
             deferred,
+            wall_slots: &mut wall_contacts[..n * MAX_WALL_CONTACTS],
+            tally: SegmentTally {
+                segments: tally.segments,
+                normal_force: &mut tally.normal_force,
+                force: &mut tally.force,
+            },
             block_size: *block_size,
             first_offsets,
             deferred_start,
         };
-        let block_count = n.div_ceil((*block_size).max(1));
         for_each_block(
             self.parallel,
             0..block_count,
@@ -509,6 +607,8 @@ impl<'a> ForceStage<'a> {
                     worst_overlap,
                     springs,
                     deferred,
+                    wall_slots,
+                    tally,
                     ..
                 } = block;
                 let len = force.len();
@@ -552,30 +652,58 @@ impl<'a> ForceStage<'a> {
                         slot += 1;
                     }
                 }
+                // Wall contacts are few: evaluated in 3D, then brought into the space (in
+                // planar mode that drops the y force and x, z torques the integrator would
+                // ignore anyway). Each block sums its own wall-segment forces.
+                let SegmentTally {
+                    segments,
+                    normal_force: segment_normal,
+                    force: segment_force,
+                } = tally;
+                let (segment_normal, segment_force) = (
+                    &mut segment_normal[..segments],
+                    &mut segment_force[..segments],
+                );
+                segment_normal.fill(0.0);
+                segment_force.fill(Vector3::zeros());
+                for a in 0..len {
+                    let i = first_particle + a;
+                    let count = wall_count[i] as usize;
+                    if count == 0 || state[i] & flags::ACTIVE == 0 {
+                        continue;
+                    }
+                    for slot in &mut wall_slots[a * MAX_WALL_CONTACTS..][..count] {
+                        let Some((result, overlap, torque_on_particle)) =
+                            inputs.wall_contact(i, walls, materials, slot, dt)
+                        else {
+                            continue;
+                        };
+                        S::add_linear(&mut force[a], S::linear(&result.force));
+                        S::add_angular(&mut torque[a], S::angular(&torque_on_particle));
+                        worst_overlap[a] = larger(worst_overlap[a], overlap);
+                        let k = segment_start[slot.wall as usize] + slot.segment as usize;
+                        segment_normal[k] += result.normal_force;
+                        segment_force[k] -= result.force;
+                    }
+                }
             },
         );
     }
 
-    /// Per particle: the deferred halves of its pairs, its wall contacts, its health (worst
-    /// overlap fraction, NaN for a non-finite force), then the closing half-kick with the
-    /// summed force (done here, while the sums are at hand, rather than in a pass of its own).
-    /// Returns whether some particle's health is beyond `overlap_limit` or NaN.
+    /// Per particle: the deferred halves of its pairs, its health (worst overlap fraction, NaN
+    /// for a non-finite force), then the closing half-kick with the summed force (done here,
+    /// while the sums are at hand, rather than in a pass of its own). Returns whether some
+    /// particle's health is beyond `overlap_limit` or NaN.
     fn particles<S: Space>(
         &self,
         particles: &mut ParticleSet,
-        contacts: &mut ContactSet,
+        contacts: &ContactSet,
         deferred: &[DeferredHalf<S>],
         health: &mut [Real],
         overlap_limit: Real,
     ) -> bool {
-        let ForceStage {
-            walls,
-            materials,
-            dt,
-            chunk,
-            ..
-        } = *self;
-        let half = 0.5 * dt;
+        let half = 0.5 * self.dt;
+        let chunk = self.chunk.max(1);
         let ParticleSet {
             position,
             velocity,
@@ -583,45 +711,30 @@ impl<'a> ForceStage<'a> {
             force,
             torque,
             radius,
-            mass,
             inverse_mass,
             inverse_inertia,
-            material,
             flags: state,
             ..
         } = particles;
-        let (position, radius, mass, inverse_mass, inverse_inertia, material, state) = (
+        let (position, radius, inverse_mass, inverse_inertia, state) = (
             position.as_slice(),
             radius.as_slice(),
-            mass.as_slice(),
             inverse_mass.as_slice(),
             inverse_inertia.as_slice(),
-            material.as_slice(),
             state.as_slice(),
         );
-        let ContactSet {
-            deferred_offsets,
-            deferred_of,
-            wall_count,
-            wall_contacts,
-            ..
-        } = contacts;
-        let (deferred_offsets, deferred_of, wall_count) = (
-            deferred_offsets.as_slice(),
-            deferred_of.as_slice(),
-            wall_count.as_slice(),
+        let (deferred_offsets, deferred_of) = (
+            contacts.deferred_offsets.as_slice(),
+            contacts.deferred_of.as_slice(),
         );
-        let chunk = chunk.max(1);
-        let wall_chunk = MAX_WALL_CONTACTS * chunk.min(usize::MAX / MAX_WALL_CONTACTS);
         par_chunks_mut!(force, chunk)
             .zip(par_chunks_mut!(torque, chunk))
             .zip(par_chunks_mut!(velocity, chunk))
             .zip(par_chunks_mut!(angular_velocity, chunk))
-            .zip(par_chunks_mut!(wall_contacts, wall_chunk))
             .zip(par_chunks_mut!(health, chunk))
             .enumerate()
             .map(
-                |(c, (((((forces, torques), velocity), angular_velocity), wall_slots), health))| {
+                |(c, ((((forces, torques), velocity), angular_velocity), health))| {
                     let start = c * chunk;
                     let len = forces.len();
                     let (torques, velocity, angular_velocity, health) = (
@@ -633,18 +746,15 @@ impl<'a> ForceStage<'a> {
                     // Every per-particle array cut to this chunk: indexed by k < len, unchecked by
                     // construction.
                     let range = start..start + len;
-                    let (position, radius, mass, inverse_mass, inverse_inertia, material, state) = (
+                    let (position, radius, inverse_mass, inverse_inertia, state) = (
                         &position[range.clone()],
                         &radius[range.clone()],
-                        &mass[range.clone()],
                         &inverse_mass[range.clone()],
                         &inverse_inertia[range.clone()],
-                        &material[range.clone()],
-                        &state[range.clone()],
+                        &state[range],
                     );
-                    let mut unhealthy = false;
-                    let wall_count = &wall_count[range];
                     let deferred_offsets = &deferred_offsets[start..=start + len];
+                    let mut unhealthy = false;
                     for i in 0..len {
                         if state[i] & flags::ACTIVE == 0 {
                             forces[i] = Vector3::zeros();
@@ -661,53 +771,6 @@ impl<'a> ForceStage<'a> {
                             total_force -= half.force;
                             total_torque += half.torque;
                             worst_overlap = larger(worst_overlap, half.overlap);
-                        }
-                        // Wall contacts are few: evaluated in 3D, then brought into the space
-                        // (in planar mode that drops the y force and x, z torques the
-                        // integrator would ignore anyway).
-                        let slots =
-                            &mut wall_slots[i * MAX_WALL_CONTACTS..][..wall_count[i] as usize];
-                        for slot in slots {
-                            let wall = &walls.walls[slot.wall as usize];
-                            let hit = if wall.enabled {
-                                wall.geometry.closest_point(&position[i], radius[i])
-                            } else {
-                                None
-                            };
-                            let Some(hit) = hit.filter(|h| h.distance < radius[i]) else {
-                                slot.in_contact = false;
-                                slot.spring = Vector3::zeros();
-                                slot.force = Vector3::zeros();
-                                slot.normal_force = 0.0;
-                                continue;
-                            };
-                            let overlap = radius[i] - hit.distance;
-                            let lever = hit.distance.max(0.0);
-                            let wall_velocity = wall.velocity
-                                + wall.geometry.surface_velocity(&hit.point, hit.segment);
-                            let relative_velocity = velocity[i]
-                                - wall_velocity
-                                - (angular_velocity[i] * lever).cross(&hit.normal);
-                            let kinematics = ContactKinematics::<Space3> {
-                                normal: hit.normal,
-                                overlap,
-                                relative_velocity,
-                                relative_angular_velocity: angular_velocity[i],
-                                effective_mass: mass[i],
-                                effective_radius: radius[i],
-                            };
-                            let law = materials.wall_pair(material[i], wall.material);
-                            let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
-                            total_force += S::linear(&result.force);
-                            total_torque += S::angular(
-                                &(-hit.normal.cross(&result.tangential_force) * lever
-                                    + result.rolling_torque),
-                            );
-                            worst_overlap = larger(worst_overlap, overlap);
-                            slot.in_contact = true;
-                            slot.segment = hit.segment;
-                            slot.force = result.force;
-                            slot.normal_force = result.normal_force;
                         }
                         let total_force = S::linear_to_3d(total_force);
                         let total_torque = S::angular_to_3d(total_torque);
@@ -749,6 +812,32 @@ impl<'a> ForceStage<'a> {
             .filter(|&unhealthy| unhealthy)
             .count()
             > 0
+    }
+}
+
+/// Scratch of the wall tally: each force block's sums per wall segment, added up in block
+/// order afterwards (so the totals do not depend on the thread count).
+#[derive(Debug, Default)]
+struct BlockTally {
+    /// Index of each wall's first segment in a block's row.
+    segment_start: Vec<usize>,
+    /// Segments of all walls: the length of a block's row.
+    segments: usize,
+    normal_force: Vec<Real>,
+    force: Vec<Vector3>,
+}
+
+impl BlockTally {
+    fn prepare(&mut self, walls: &WallSet, blocks: usize) {
+        self.segment_start.clear();
+        let mut segments = 0;
+        for wall in &walls.walls {
+            self.segment_start.push(segments);
+            segments += wall.segment_normal_force.len();
+        }
+        self.segments = segments;
+        self.normal_force.resize(blocks * segments, 0.0);
+        self.force.resize(blocks * segments, Vector3::zeros());
     }
 }
 
@@ -870,21 +959,18 @@ impl World {
             ..
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        let worst_overlap = &mut pipeline.health;
+        let (worst_overlap, tally) = (&mut pipeline.health, &mut pipeline.wall_tally);
         if settings.planar {
-            stage.pairs::<Planar>(
-                particles,
-                contacts,
-                &mut pipeline.planar_deferred,
-                worst_overlap,
-            );
+            let deferred = &mut pipeline.planar_deferred;
+            stage.pairs::<Planar>(particles, contacts, deferred, worst_overlap, tally);
         } else {
-            stage.pairs::<Space3>(particles, contacts, &mut pipeline.deferred, worst_overlap);
+            let deferred = &mut pipeline.deferred;
+            stage.pairs::<Space3>(particles, contacts, deferred, worst_overlap, tally);
         }
     }
 
-    /// Adds each particle's deferred pair halves and wall contacts, notes its health, and gives
-    /// it the closing half-kick. Returns whether some particle is unhealthy.
+    /// Adds each particle's deferred pair halves, notes its health, and gives it the closing
+    /// half-kick. Returns whether some particle is unhealthy.
     fn particle_forces(&mut self) -> bool {
         let World {
             particles,
@@ -905,24 +991,26 @@ impl World {
         }
     }
 
-    /// Per-segment wall forces, summed in particle order (deterministic).
+    /// Per-segment wall forces: the force blocks' sums (made in the pair stage), added in block
+    /// order (deterministic).
     fn tally_walls(&mut self) {
-        for wall in &mut self.walls.walls {
-            wall.segment_normal_force.iter_mut().for_each(|f| *f = 0.0);
-            wall.segment_force
-                .iter_mut()
-                .for_each(|f| *f = Vector3::zeros());
-        }
-        let contacts = &self.contacts;
-        for i in 0..self.particles.len() {
-            let count = contacts.wall_count.get(i).copied().unwrap_or(0) as usize;
-            let base = i * MAX_WALL_CONTACTS;
-            for slot in &contacts.wall_contacts[base..base + count] {
-                if slot.in_contact {
-                    let wall = &mut self.walls.walls[slot.wall as usize];
-                    let segment = slot.segment as usize;
-                    wall.segment_normal_force[segment] += slot.normal_force;
-                    wall.segment_force[segment] -= slot.force;
+        let tally = &self.pipeline.wall_tally;
+        let segments = tally.segments;
+        for (wall, &start) in self.walls.walls.iter_mut().zip(&tally.segment_start) {
+            let count = wall.segment_normal_force.len();
+            wall.segment_normal_force.fill(0.0);
+            wall.segment_force.fill(Vector3::zeros());
+            if segments == 0 {
+                continue;
+            }
+            let rows = tally
+                .normal_force
+                .chunks_exact(segments)
+                .zip(tally.force.chunks_exact(segments));
+            for (normal_row, force_row) in rows {
+                for s in 0..count {
+                    wall.segment_normal_force[s] += normal_row[start + s];
+                    wall.segment_force[s] += force_row[start + s];
                 }
             }
         }

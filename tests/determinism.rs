@@ -69,6 +69,22 @@ fn one_two_and_three_threads_give_identical_bits() {
     );
     assert_eq!(bits(one), bits(&worlds[1]));
     assert_eq!(bits(one), bits(&worlds[2]));
+    // The wall forces too (each force block sums its own, then the blocks are added in order).
+    let wall_bits = |world: &World| -> Vec<u64> {
+        world
+            .walls
+            .walls
+            .iter()
+            .flat_map(|w| w.accumulated_normal_force.iter().map(|f| f.to_bits()))
+            .collect()
+    };
+    assert!(one
+        .walls
+        .walls
+        .iter()
+        .any(|w| w.segment_normal_force[0] > 0.0));
+    assert_eq!(wall_bits(one), wall_bits(&worlds[1]));
+    assert_eq!(wall_bits(one), wall_bits(&worlds[2]));
 }
 
 #[test]
