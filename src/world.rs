@@ -859,6 +859,13 @@ impl World {
         self.pipeline.pool.clone()
     }
 
+    /// Takes `pool` as the world's worker pool (a world reloaded inside a loop that runs in
+    /// its predecessor's pool keeps that pool).
+    #[cfg_attr(not(feature = "ros"), allow(dead_code))]
+    pub(crate) fn set_pool(&mut self, pool: WorkerPool) {
+        self.pipeline.pool = pool;
+    }
+
     /// Runs `f` with the worker pool entered once: the steps inside pay no per-step thread
     /// hand-off (a few µs each with two or more workers).
     pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut World) -> R + Send) -> R {

@@ -108,7 +108,6 @@ pub struct Solver {
     /// Pacing reference: wall instant and step at the last (re)start of pacing.
     pace_origin: (Instant, u64),
     report: SolverReport,
-    shm: Option<Shm>,
 }
 
 /// Steps of the discharge history the solver keeps beyond the rate window before it trims
@@ -117,9 +116,8 @@ const HISTORY_TRIM_SLACK: usize = 4096;
 
 impl Solver {
     /// Fills (or loads the cached fill) and removes the plug.
-    pub fn start(config: Config, options: &SolverOptions) -> Result<Solver, SolverError> {
+    pub fn start(config: Config) -> Result<Solver, SolverError> {
         let silo = start_silo(&config)?;
-        let shm = create_shm(&config, options, &silo);
         let origin_step = silo.world.step_count;
         let report = SolverReport {
             threads: silo.world.threads(),
@@ -136,7 +134,6 @@ impl Solver {
             stepping: None,
             pace_origin: (Instant::now(), origin_step),
             report,
-            shm,
         })
     }
 
@@ -250,7 +247,10 @@ impl Solver {
 
     fn reset(&mut self) -> Result<(), SolverError> {
         info!("solver: reset, reloading the settled fill");
+        // The reloaded world keeps the worker pool the solver loop runs in.
+        let pool = self.silo.world.pool();
         self.silo = start_silo(&self.start_config)?;
+        self.silo.world.set_pool(pool);
         self.sync_silo_config();
         if InsertShape::from_config(&self.config) != InsertShape::from_config(&self.start_config)
             || self.config.insert.enabled != self.start_config.insert.enabled
@@ -275,7 +275,11 @@ impl Solver {
 
     /// One time step, then the shared-memory frame and the telemetry when due.
     /// Returns false when the node has gone away.
-    pub fn advance(&mut self, tx: &TelemetrySender) -> Result<bool, SolverError> {
+    fn advance(
+        &mut self,
+        tx: &TelemetrySender,
+        shm: &mut Option<Shm>,
+    ) -> Result<bool, SolverError> {
         let busy = Instant::now();
         let active = self.silo.world.particles.active_count() as u64;
         self.silo.step()?;
@@ -283,7 +287,7 @@ impl Solver {
         self.report.steps += 1;
         self.report.particle_steps += active;
         let k = self.steps_since_origin();
-        self.publish_shm(k);
+        self.publish_shm(shm, k);
         let mut publish = k.is_multiple_of(self.steps_per_publish());
         if let Some(left) = self.stepping.as_mut() {
             *left -= 1;
@@ -299,8 +303,8 @@ impl Solver {
     }
 
     #[cfg(feature = "shm")]
-    fn publish_shm(&mut self, k: u64) {
-        let Some(shm) = self.shm.as_mut() else { return };
+    fn publish_shm(&mut self, shm: &mut Option<Shm>, k: u64) {
+        let Some(shm) = shm.as_mut() else { return };
         if !k.is_multiple_of(shm.every) {
             return;
         }
@@ -312,7 +316,7 @@ impl Solver {
     }
 
     #[cfg(not(feature = "shm"))]
-    fn publish_shm(&mut self, _k: u64) {}
+    fn publish_shm(&mut self, _shm: &mut Option<Shm>, _k: u64) {}
 
     /// Sleeps while the simulation is ahead of `real_time_factor` (by more than 2 ms, so the
     /// solver does not sleep every step).
@@ -331,11 +335,13 @@ impl Solver {
         }
     }
 
-    /// The solver loop: until `Stop`, a closed channel, or a solver error.
-    pub fn run(
+    /// The solver loop: until `Stop`, a closed channel, or a solver error. `shm`: the
+    /// particle publisher (not `Send`: made on the thread that runs the loop).
+    fn run(
         &mut self,
         tx: &TelemetrySender,
         rx: &CommandReceiver,
+        shm: &mut Option<Shm>,
     ) -> Result<SolverReport, SolverError> {
         // The node learns the state at t = 0 (and, when starting paused, that it is paused).
         if !self.send(tx) {
@@ -360,7 +366,7 @@ impl Solver {
                     return Ok(self.report.clone());
                 }
             }
-            if !self.advance(tx)? {
+            if !self.advance(tx, shm)? {
                 return Ok(self.report.clone());
             }
             self.pace();
@@ -433,8 +439,16 @@ pub fn spawn(
     std::thread::Builder::new()
         .name("solver".into())
         .spawn(move || {
-            let mut solver = Solver::start(config, &options)?;
-            let result = solver.run(&tx, &rx);
+            let solver = Solver::start(config)?;
+            // The loop runs inside the solver's worker pool, entered once: with two or more
+            // workers that saves a thread hand-off on every step.
+            let pool = solver.silo.world.pool();
+            let (result, solver) = pool.install(move || {
+                let mut solver = solver;
+                let mut shm = create_shm(&solver.config, &options, &solver.silo);
+                let result = solver.run(&tx, &rx, &mut shm);
+                (result, solver)
+            });
             let report = solver.report();
             info!(
                 "solver: {} steps, {:.1} ns/particle-step in the solver ({:.1} with measurements, telemetry and shm), {} threads, {} telemetry samples, {} shm frames, {} resets",
