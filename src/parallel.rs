@@ -18,6 +18,9 @@ macro_rules! par_chunks_mut {
 
 pub(crate) use par_chunks_mut;
 
+/// Elements per piece when a loop is split across threads.
+const PARALLEL_CHUNK: usize = 256;
+
 /// Runs the step on a pool of `threads` workers (0 = all cores), or inline on the calling
 /// thread for one worker (then loops are never split, so the pool is not involved at all and
 /// no thread hand-off is paid per step).
@@ -63,17 +66,17 @@ impl WorkerPool {
         self.threads.max(1)
     }
 
-    /// Elements per piece of the chunked loops over `len` elements: one piece per worker (one
-    /// piece, never split, with one worker). One contiguous piece each, rather than many small
-    /// ones, because with rayon's `join` the calling worker keeps the first piece and the other
-    /// takes the second, stage after stage: each particle's data stays in one core's cache, and
-    /// a stage costs one hand-off instead of one per piece.
+    /// Elements per piece of the chunked loops over `len` elements: one piece (never split)
+    /// with one worker, else pieces of [`PARALLEL_CHUNK`]. Many small pieces rather than one
+    /// per worker: a worker that is late to wake (as after the serial work between steps)
+    /// then finds pieces left to take, instead of one half that the first worker ends up
+    /// doing alone (measured: `simulate` on two threads, 38.6 against 47.5 ns per
+    /// particle-step).
     pub fn chunk(&self, len: usize) -> usize {
-        let threads = self.threads();
-        if threads <= 1 {
+        if self.threads() <= 1 {
             usize::MAX
         } else {
-            len.div_ceil(threads).max(1)
+            PARALLEL_CHUNK.min(len.max(1))
         }
     }
 
