@@ -488,9 +488,22 @@ impl<S: Space> Blocks for PairBlock<'_, S> {
     }
 }
 
-/// The two force stages: the pairs, block by block, then each particle's deferred halves, walls
-/// and health. Each particle sums gravity, then its pairs within its block in pair order, then
-/// its deferred halves in pair order, then its walls: the same order for any thread count.
+/// What every block of the pair stage reads.
+#[derive(Clone, Copy)]
+struct BlockInputs<'a> {
+    pairs: PairInputs<'a>,
+    first: &'a [u32],
+    second: &'a [u32],
+    wall_count: &'a [u8],
+    state: &'a [u8],
+    segment_start: &'a [usize],
+}
+
+/// The two force stages: the pairs and walls, block by block, then each particle's deferred
+/// halves, health and closing half-kick (with one worker, block by block right after the
+/// block's pairs). Each particle sums gravity, then its pairs within its block in pair order,
+/// then its walls, then its deferred halves in pair order: the same order for any thread
+/// count.
 struct ForceStage<'a> {
     walls: &'a WallSet,
     materials: &'a MaterialTable,
@@ -518,6 +531,9 @@ impl<'a> ForceStage<'a> {
         }
     }
 
+    /// Returns, when it has also finished the particles (one worker: see below), whether one
+    /// of them is unhealthy; None when [`ForceStage::particles`] is still to run.
+    #[allow(clippy::too_many_arguments)]
     fn pairs<S: Space>(
         &self,
         particles: &mut ParticleSet,
@@ -525,19 +541,13 @@ impl<'a> ForceStage<'a> {
         deferred: &mut Vec<DeferredHalf<S>>,
         worst_overlap: &mut Vec<Real>,
         tally: &mut BlockTally,
-    ) {
-        let ForceStage {
-            walls,
-            materials,
-            gravity,
-            dt,
-            ..
-        } = *self;
+        overlap_limit: Real,
+    ) -> Option<bool> {
         let n = particles.len();
         deferred.resize(contacts.deferred_count(), DeferredHalf::default());
         worst_overlap.resize(n, 0.0);
         let block_count = n.div_ceil(contacts.block_size.max(1));
-        tally.prepare(walls, block_count);
+        tally.prepare(self.walls, block_count);
         let ParticleSet {
             position,
             velocity,
@@ -546,148 +556,245 @@ impl<'a> ForceStage<'a> {
             torque,
             radius,
             mass,
+            inverse_mass,
+            inverse_inertia,
             material,
             flags: state,
             ..
         } = particles;
         let state = &state[..n];
-        // Slices of one common length n: once `i < n` is checked for one array the optimiser
-        // drops the same check for the others (one bounds check per particle, not six).
-        let inputs = PairInputs {
-            position: &position[..n],
-            velocity: &velocity[..n],
-            angular_velocity: &angular_velocity[..n],
-            radius: &radius[..n],
-            mass: &mass[..n],
-            material: &material[..n],
-        };
         let ContactSet {
             first,
             second,
             spring,
             first_offsets,
             deferred_start,
+            deferred_offsets,
+            deferred_of,
             block_size,
             wall_count,
             wall_contacts,
             ..
         } = contacts;
         let (first, second, wall_count) = (first.as_slice(), second.as_slice(), &wall_count[..n]);
-        let segment_start = tally.segment_start.as_slice();
-        let blocks = PairBlock::<S> {
-            first_block: 0,
-            first_particle: 0,
-            first_pair: 0,
-            first_deferred: 0,
-            force: &mut force[..n],
-            torque: &mut torque[..n],
-            worst_overlap: &mut worst_overlap[..n],
-            springs: spring,
-            deferred,
-            wall_slots: &mut wall_contacts[..n * MAX_WALL_CONTACTS],
-            tally: SegmentTally {
-                segments: tally.segments,
-                normal_force: &mut tally.normal_force,
-                force: &mut tally.force,
-            },
-            block_size: *block_size,
-            first_offsets,
-            deferred_start,
-        };
-        for_each_block(
-            self.parallel,
-            0..block_count,
-            blocks,
-            &|_, block: PairBlock<S>| {
-                let PairBlock {
-                    first_particle,
-                    first_pair,
-                    force,
-                    torque,
-                    worst_overlap,
-                    springs,
-                    deferred,
-                    wall_slots,
-                    tally,
-                    ..
-                } = block;
-                let len = force.len();
-                let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
-                let end = first_particle + len;
-                let mass = &inputs.mass[first_particle..end];
-                for a in 0..len {
-                    force[a] = S::linear_to_3d(S::linear(&(gravity * mass[a])));
-                    torque[a] = Vector3::zeros();
-                    worst_overlap[a] = 0.0;
+        let (deferred_offsets, deferred_of) = (deferred_offsets.as_slice(), deferred_of.as_slice());
+        let BlockTally {
+            segment_start,
+            segments,
+            normal_force: tally_normal,
+            force: tally_force,
+        } = tally;
+        let (segment_start, segments) = (segment_start.as_slice(), *segments);
+        // Slices of one common length n: once `i < n` is checked for one array the optimiser
+        // drops the same check for the others (one bounds check per particle, not six).
+        macro_rules! inputs {
+            () => {
+                BlockInputs {
+                    pairs: PairInputs {
+                        position: &position[..n],
+                        velocity: &velocity[..n],
+                        angular_velocity: &angular_velocity[..n],
+                        radius: &radius[..n],
+                        mass: &mass[..n],
+                        material: &material[..n],
+                    },
+                    first,
+                    second,
+                    wall_count,
+                    state,
+                    segment_start,
                 }
-                let pairs = first_pair..first_pair + springs.len();
-                let (first, second) = (&first[pairs.clone()], &second[pairs]);
-                let mut slot = 0;
-                for k in 0..springs.len() {
-                    let (i, j) = (first[k] as usize, second[k] as usize);
-                    let Some(geometry) = inputs.touching::<S>(i, j) else {
-                        springs[k] = Vector3::zeros();
-                        if j >= end {
-                            deferred[slot] = DeferredHalf::default();
-                            slot += 1;
-                        }
-                        continue;
-                    };
-                    let out = inputs.contact::<S>(i, j, geometry, materials, &mut springs[k], dt);
-                    let a = i - first_particle;
-                    S::add_linear(&mut force[a], out.force);
-                    S::add_angular(&mut torque[a], out.torque_first);
-                    worst_overlap[a] = larger(worst_overlap[a], out.overlap);
-                    if j < end {
-                        let b = j - first_particle;
-                        S::add_linear(&mut force[b], -out.force);
-                        S::add_angular(&mut torque[b], out.torque_second);
-                        worst_overlap[b] = larger(worst_overlap[b], out.overlap);
-                    } else {
-                        deferred[slot] = DeferredHalf {
-                            force: out.force,
-                            torque: out.torque_second,
-                            overlap: out.overlap,
-                        };
-                        slot += 1;
-                    }
-                }
-                // Wall contacts are few: evaluated in 3D, then brought into the space (in
-                // planar mode that drops the y force and x, z torques the integrator would
-                // ignore anyway). Each block sums its own wall-segment forces.
-                let SegmentTally {
+            };
+        }
+        if self.parallel {
+            let blocks = PairBlock::<S> {
+                first_block: 0,
+                first_particle: 0,
+                first_pair: 0,
+                first_deferred: 0,
+                force: &mut force[..n],
+                torque: &mut torque[..n],
+                worst_overlap: &mut worst_overlap[..n],
+                springs: spring,
+                deferred,
+                wall_slots: &mut wall_contacts[..n * MAX_WALL_CONTACTS],
+                tally: SegmentTally {
                     segments,
-                    normal_force: segment_normal,
-                    force: segment_force,
-                } = tally;
-                let (segment_normal, segment_force) = (
-                    &mut segment_normal[..segments],
-                    &mut segment_force[..segments],
-                );
-                segment_normal.fill(0.0);
-                segment_force.fill(Vector3::zeros());
-                for a in 0..len {
-                    let i = first_particle + a;
-                    let count = wall_count[i] as usize;
-                    if count == 0 || state[i] & flags::ACTIVE == 0 {
-                        continue;
-                    }
-                    for slot in &mut wall_slots[a * MAX_WALL_CONTACTS..][..count] {
-                        let Some((result, overlap, torque_on_particle)) =
-                            inputs.wall_contact(i, walls, materials, slot, dt)
-                        else {
-                            continue;
-                        };
-                        S::add_linear(&mut force[a], S::linear(&result.force));
-                        S::add_angular(&mut torque[a], S::angular(&torque_on_particle));
-                        worst_overlap[a] = larger(worst_overlap[a], overlap);
-                        let k = segment_start[slot.wall as usize] + slot.segment as usize;
-                        segment_normal[k] += result.normal_force;
-                        segment_force[k] -= result.force;
-                    }
+                    normal_force: tally_normal,
+                    force: tally_force,
+                },
+                block_size: *block_size,
+                first_offsets,
+                deferred_start,
+            };
+            let shared = inputs!();
+            for_each_block(true, 0..block_count, blocks, &|_, block: PairBlock<S>| {
+                self.block_pass(&shared, block)
+            });
+            return None;
+        }
+        // One worker: each block is finished as soon as its pairs have run, while its
+        // particles are in cache. Nothing later reads them: a pair belongs to the block of its
+        // first (lower-numbered) particle, so later blocks reach only forwards, and the
+        // block's deferred halves were written by earlier blocks. The arithmetic is the same
+        // as in the separate particle stage, so results do not depend on the thread count.
+        let mut unhealthy = false;
+        let block = *block_size;
+        for b in 0..block_count {
+            let p = b * block..((b + 1) * block).min(n);
+            let q = first_offsets[p.start] as usize..first_offsets[p.end] as usize;
+            let d = deferred_start[b] as usize..deferred_start[b + 1] as usize;
+            let t = b * segments..(b + 1) * segments;
+            let part = PairBlock::<S> {
+                first_block: b,
+                first_particle: p.start,
+                first_pair: q.start,
+                first_deferred: d.start,
+                force: &mut force[p.clone()],
+                torque: &mut torque[p.clone()],
+                worst_overlap: &mut worst_overlap[p.clone()],
+                springs: &mut spring[q],
+                deferred: &mut deferred[d],
+                wall_slots: &mut wall_contacts
+                    [p.start * MAX_WALL_CONTACTS..p.end * MAX_WALL_CONTACTS],
+                tally: SegmentTally {
+                    segments,
+                    normal_force: &mut tally_normal[t.clone()],
+                    force: &mut tally_force[t],
+                },
+                block_size: block,
+                first_offsets,
+                deferred_start,
+            };
+            self.block_pass(&inputs!(), part);
+            let finish = FinalizeInputs {
+                position,
+                radius,
+                inverse_mass,
+                inverse_inertia,
+                state,
+                deferred_offsets,
+                deferred_of,
+                deferred,
+                overlap_limit,
+            };
+            let range = ParticleRange {
+                force: &mut force[p.clone()],
+                torque: &mut torque[p.clone()],
+                velocity: &mut velocity[p.clone()],
+                angular_velocity: &mut angular_velocity[p.clone()],
+                health: &mut worst_overlap[p.clone()],
+            };
+            unhealthy |= finalize_particles::<S>(p, range, &finish, 0.5 * self.dt);
+        }
+        Some(unhealthy)
+    }
+
+    /// One force block of the pair stage: gravity, its pairs, its wall contacts and their
+    /// segment sums.
+    fn block_pass<S: Space>(&self, shared: &BlockInputs<'_>, block: PairBlock<'_, S>) {
+        let ForceStage {
+            walls,
+            materials,
+            gravity,
+            dt,
+            ..
+        } = *self;
+        let BlockInputs {
+            pairs: inputs,
+            first,
+            second,
+            wall_count,
+            state,
+            segment_start,
+        } = *shared;
+        let PairBlock {
+            first_particle,
+            first_pair,
+            force,
+            torque,
+            worst_overlap,
+            springs,
+            deferred,
+            wall_slots,
+            tally,
+            ..
+        } = block;
+        let len = force.len();
+        let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
+        let end = first_particle + len;
+        let mass = &inputs.mass[first_particle..end];
+        for a in 0..len {
+            force[a] = S::linear_to_3d(S::linear(&(gravity * mass[a])));
+            torque[a] = Vector3::zeros();
+            worst_overlap[a] = 0.0;
+        }
+        let pairs = first_pair..first_pair + springs.len();
+        let (first, second) = (&first[pairs.clone()], &second[pairs]);
+        let mut slot = 0;
+        for k in 0..springs.len() {
+            let (i, j) = (first[k] as usize, second[k] as usize);
+            let Some(geometry) = inputs.touching::<S>(i, j) else {
+                springs[k] = Vector3::zeros();
+                if j >= end {
+                    deferred[slot] = DeferredHalf::default();
+                    slot += 1;
                 }
-            },
+                continue;
+            };
+            let out = inputs.contact::<S>(i, j, geometry, materials, &mut springs[k], dt);
+            let a = i - first_particle;
+            S::add_linear(&mut force[a], out.force);
+            S::add_angular(&mut torque[a], out.torque_first);
+            worst_overlap[a] = larger(worst_overlap[a], out.overlap);
+            if j < end {
+                let b = j - first_particle;
+                S::add_linear(&mut force[b], -out.force);
+                S::add_angular(&mut torque[b], out.torque_second);
+                worst_overlap[b] = larger(worst_overlap[b], out.overlap);
+            } else {
+                deferred[slot] = DeferredHalf {
+                    force: out.force,
+                    torque: out.torque_second,
+                    overlap: out.overlap,
+                };
+                slot += 1;
+            }
+        }
+        // Wall contacts are few: evaluated in 3D, then brought into the space (in
+        // planar mode that drops the y force and x, z torques the integrator would
+        // ignore anyway). Each block sums its own wall-segment forces.
+        let SegmentTally {
+            segments,
+            normal_force: segment_normal,
+            force: segment_force,
+        } = tally;
+        let (segment_normal, segment_force) = (
+            &mut segment_normal[..segments],
+            &mut segment_force[..segments],
         );
+        segment_normal.fill(0.0);
+        segment_force.fill(Vector3::zeros());
+        for a in 0..len {
+            let i = first_particle + a;
+            let count = wall_count[i] as usize;
+            if count == 0 || state[i] & flags::ACTIVE == 0 {
+                continue;
+            }
+            for slot in &mut wall_slots[a * MAX_WALL_CONTACTS..][..count] {
+                let Some((result, overlap, torque_on_particle)) =
+                    inputs.wall_contact(i, walls, materials, slot, dt)
+                else {
+                    continue;
+                };
+                S::add_linear(&mut force[a], S::linear(&result.force));
+                S::add_angular(&mut torque[a], S::angular(&torque_on_particle));
+                worst_overlap[a] = larger(worst_overlap[a], overlap);
+                let k = segment_start[slot.wall as usize] + slot.segment as usize;
+                segment_normal[k] += result.normal_force;
+                segment_force[k] -= result.force;
+            }
+        }
     }
 
     /// Per particle: the deferred halves of its pairs, its health (worst overlap fraction, NaN
@@ -723,10 +830,17 @@ impl<'a> ForceStage<'a> {
             inverse_inertia.as_slice(),
             state.as_slice(),
         );
-        let (deferred_offsets, deferred_of) = (
-            contacts.deferred_offsets.as_slice(),
-            contacts.deferred_of.as_slice(),
-        );
+        let shared = FinalizeInputs {
+            position,
+            radius,
+            inverse_mass,
+            inverse_inertia,
+            state,
+            deferred_offsets: &contacts.deferred_offsets,
+            deferred_of: &contacts.deferred_of,
+            deferred,
+            overlap_limit,
+        };
         par_chunks_mut!(force, chunk)
             .zip(par_chunks_mut!(torque, chunk))
             .zip(par_chunks_mut!(velocity, chunk))
@@ -735,77 +849,15 @@ impl<'a> ForceStage<'a> {
             .enumerate()
             .map(
                 |(c, ((((forces, torques), velocity), angular_velocity), health))| {
-                    let start = c * chunk;
-                    let len = forces.len();
-                    let (torques, velocity, angular_velocity, health) = (
-                        &mut torques[..len],
-                        &mut velocity[..len],
-                        &mut angular_velocity[..len],
-                        &mut health[..len],
-                    );
-                    // Every per-particle array cut to this chunk: indexed by k < len, unchecked by
-                    // construction.
-                    let range = start..start + len;
-                    let (position, radius, inverse_mass, inverse_inertia, state) = (
-                        &position[range.clone()],
-                        &radius[range.clone()],
-                        &inverse_mass[range.clone()],
-                        &inverse_inertia[range.clone()],
-                        &state[range],
-                    );
-                    let deferred_offsets = &deferred_offsets[start..=start + len];
-                    let mut unhealthy = false;
-                    for i in 0..len {
-                        if state[i] & flags::ACTIVE == 0 {
-                            forces[i] = Vector3::zeros();
-                            torques[i] = Vector3::zeros();
-                            health[i] = 0.0;
-                            continue;
-                        }
-                        let mut total_force = S::linear(&forces[i]);
-                        let mut total_torque = S::angular(&torques[i]);
-                        let mut worst_overlap = health[i];
-                        let own = deferred_offsets[i] as usize..deferred_offsets[i + 1] as usize;
-                        for &slot in &deferred_of[own] {
-                            let half = &deferred[slot as usize];
-                            total_force -= half.force;
-                            total_torque += half.torque;
-                            worst_overlap = larger(worst_overlap, half.overlap);
-                        }
-                        let total_force = S::linear_to_3d(total_force);
-                        let total_torque = S::angular_to_3d(total_torque);
-                        let fraction = if all_finite(&[&total_force, &position[i]]) {
-                            worst_overlap / radius[i]
-                        } else {
-                            Real::NAN
-                        };
-                        unhealthy |= fraction.is_nan() || fraction > overlap_limit;
-                        health[i] = fraction;
-                        let (a, alpha) = (half * inverse_mass[i], half * inverse_inertia[i]);
-                        let (v, w) = (&mut velocity[i], &mut angular_velocity[i]);
-                        if S::PLANAR {
-                            integrator::half_kick::<true>(
-                                v,
-                                w,
-                                &total_force,
-                                &total_torque,
-                                a,
-                                alpha,
-                            );
-                        } else {
-                            integrator::half_kick::<false>(
-                                v,
-                                w,
-                                &total_force,
-                                &total_torque,
-                                a,
-                                alpha,
-                            );
-                        }
-                        forces[i] = total_force;
-                        torques[i] = total_torque;
-                    }
-                    unhealthy
+                    let range = c * chunk..c * chunk + forces.len();
+                    let particles = ParticleRange {
+                        force: forces,
+                        torque: torques,
+                        velocity,
+                        angular_velocity,
+                        health,
+                    };
+                    finalize_particles::<S>(range, particles, &shared, half)
                 },
             )
             // Every chunk runs (no early stop, as `any` could): then the flags are combined.
@@ -813,6 +865,114 @@ impl<'a> ForceStage<'a> {
             .count()
             > 0
     }
+}
+
+/// What finishing a range of particles reads: the particles' fixed data and the deferred halves.
+struct FinalizeInputs<'a, S: Space> {
+    position: &'a [Vector3],
+    radius: &'a [Real],
+    inverse_mass: &'a [Real],
+    inverse_inertia: &'a [Real],
+    state: &'a [u8],
+    deferred_offsets: &'a [u32],
+    deferred_of: &'a [u32],
+    deferred: &'a [DeferredHalf<S>],
+    overlap_limit: Real,
+}
+
+/// What finishing a range of particles writes, cut to that range.
+struct ParticleRange<'a> {
+    force: &'a mut [Vector3],
+    torque: &'a mut [Vector3],
+    velocity: &'a mut [Vector3],
+    angular_velocity: &'a mut [Vector3],
+    health: &'a mut [Real],
+}
+
+/// Finishes the particles of `range` once every pair touching them has run: adds their
+/// deferred halves, notes their health (worst overlap fraction, NaN for a non-finite force)
+/// and gives them the closing half-kick (`half` = ½Δt). Returns whether one is unhealthy.
+#[inline(always)]
+fn finalize_particles<S: Space>(
+    range: std::ops::Range<usize>,
+    particles: ParticleRange<'_>,
+    shared: &FinalizeInputs<'_, S>,
+    half: Real,
+) -> bool {
+    let ParticleRange {
+        force: forces,
+        torque: torques,
+        velocity,
+        angular_velocity,
+        health,
+    } = particles;
+    let FinalizeInputs {
+        position,
+        radius,
+        inverse_mass,
+        inverse_inertia,
+        state,
+        deferred_offsets,
+        deferred_of,
+        deferred,
+        overlap_limit,
+    } = *shared;
+    let start = range.start;
+    let len = forces.len();
+    let (torques, velocity, angular_velocity, health) = (
+        &mut torques[..len],
+        &mut velocity[..len],
+        &mut angular_velocity[..len],
+        &mut health[..len],
+    );
+    // Every per-particle array cut to this range: indexed by k < len, unchecked by
+    // construction.
+    let (position, radius, inverse_mass, inverse_inertia, state) = (
+        &position[range.clone()],
+        &radius[range.clone()],
+        &inverse_mass[range.clone()],
+        &inverse_inertia[range.clone()],
+        &state[range],
+    );
+    let deferred_offsets = &deferred_offsets[start..=start + len];
+    let mut unhealthy = false;
+    for i in 0..len {
+        if state[i] & flags::ACTIVE == 0 {
+            forces[i] = Vector3::zeros();
+            torques[i] = Vector3::zeros();
+            health[i] = 0.0;
+            continue;
+        }
+        let mut total_force = S::linear(&forces[i]);
+        let mut total_torque = S::angular(&torques[i]);
+        let mut worst_overlap = health[i];
+        let own = deferred_offsets[i] as usize..deferred_offsets[i + 1] as usize;
+        for &slot in &deferred_of[own] {
+            let deferred_half = &deferred[slot as usize];
+            total_force -= deferred_half.force;
+            total_torque += deferred_half.torque;
+            worst_overlap = larger(worst_overlap, deferred_half.overlap);
+        }
+        let total_force = S::linear_to_3d(total_force);
+        let total_torque = S::angular_to_3d(total_torque);
+        let fraction = if all_finite(&[&total_force, &position[i]]) {
+            worst_overlap / radius[i]
+        } else {
+            Real::NAN
+        };
+        unhealthy |= fraction.is_nan() || fraction > overlap_limit;
+        health[i] = fraction;
+        let (a, alpha) = (half * inverse_mass[i], half * inverse_inertia[i]);
+        let (v, w) = (&mut velocity[i], &mut angular_velocity[i]);
+        if S::PLANAR {
+            integrator::half_kick::<true>(v, w, &total_force, &total_torque, a, alpha);
+        } else {
+            integrator::half_kick::<false>(v, w, &total_force, &total_torque, a, alpha);
+        }
+        forces[i] = total_force;
+        torques[i] = total_torque;
+    }
+    unhealthy
 }
 
 /// Scratch of the wall tally: each force block's sums per wall segment, added up in block
@@ -906,10 +1066,13 @@ impl World {
         }
         lap(&mut timings, Stage::Neighbors);
 
-        self.pair_forces();
+        let finished = self.pair_forces();
         lap(&mut timings, Stage::PairForces);
 
-        let unhealthy = self.particle_forces();
+        let unhealthy = match finished {
+            Some(unhealthy) => unhealthy,
+            None => self.particle_forces(),
+        };
         lap(&mut timings, Stage::ParticleForces);
 
         self.tally_walls();
@@ -954,8 +1117,9 @@ impl World {
         self.contacts.wall_motion += largest;
     }
 
-    /// Gravity and the pair forces, block by block.
-    fn pair_forces(&mut self) {
+    /// Gravity, the pair and wall forces, block by block. With one worker the particles are
+    /// finished too (then returns whether one is unhealthy).
+    fn pair_forces(&mut self) -> Option<bool> {
         let World {
             particles,
             walls,
@@ -967,12 +1131,13 @@ impl World {
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
         let (worst_overlap, tally) = (&mut pipeline.health, &mut pipeline.wall_tally);
+        let limit = settings.max_overlap_fraction;
         if settings.planar {
             let deferred = &mut pipeline.planar_deferred;
-            stage.pairs::<Planar>(particles, contacts, deferred, worst_overlap, tally);
+            stage.pairs::<Planar>(particles, contacts, deferred, worst_overlap, tally, limit)
         } else {
             let deferred = &mut pipeline.deferred;
-            stage.pairs::<Space3>(particles, contacts, deferred, worst_overlap, tally);
+            stage.pairs::<Space3>(particles, contacts, deferred, worst_overlap, tally, limit)
         }
     }
 
