@@ -1066,14 +1066,7 @@ impl World {
         }
         lap(&mut timings, Stage::Neighbors);
 
-        let finished = self.pair_forces();
-        lap(&mut timings, Stage::PairForces);
-
-        let unhealthy = match finished {
-            Some(unhealthy) => unhealthy,
-            None => self.particle_forces(),
-        };
-        lap(&mut timings, Stage::ParticleForces);
+        let unhealthy = self.force_stages(|stage| lap(&mut timings, stage));
 
         self.tally_walls();
         lap(&mut timings, Stage::WallTally);
@@ -1117,9 +1110,11 @@ impl World {
         self.contacts.wall_motion += largest;
     }
 
-    /// Gravity, the pair and wall forces, block by block. With one worker the particles are
-    /// finished too (then returns whether one is unhealthy).
-    fn pair_forces(&mut self) -> Option<bool> {
+    /// The two force stages: gravity, the pair and wall forces block by block, then each
+    /// particle's deferred halves, health and closing half-kick (with one worker the first
+    /// stage finishes the particles itself). `lap` times each stage. Returns whether some
+    /// particle is unhealthy.
+    fn force_stages(&mut self, mut lap: impl FnMut(Stage)) -> bool {
         let World {
             particles,
             walls,
@@ -1130,37 +1125,37 @@ impl World {
             ..
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        let (worst_overlap, tally) = (&mut pipeline.health, &mut pipeline.wall_tally);
+        let Pipeline {
+            deferred,
+            planar_deferred,
+            health,
+            wall_tally,
+            ..
+        } = pipeline;
         let limit = settings.max_overlap_fraction;
-        if settings.planar {
-            let deferred = &mut pipeline.planar_deferred;
-            stage.pairs::<Planar>(particles, contacts, deferred, worst_overlap, tally, limit)
+        let unhealthy = if settings.planar {
+            let finished = stage.pairs::<Planar>(
+                particles,
+                contacts,
+                planar_deferred,
+                health,
+                wall_tally,
+                limit,
+            );
+            lap(Stage::PairForces);
+            finished.unwrap_or_else(|| {
+                stage.particles::<Planar>(particles, contacts, planar_deferred, health, limit)
+            })
         } else {
-            let deferred = &mut pipeline.deferred;
-            stage.pairs::<Space3>(particles, contacts, deferred, worst_overlap, tally, limit)
-        }
-    }
-
-    /// Adds each particle's deferred pair halves, notes its health, and gives it the closing
-    /// half-kick. Returns whether some particle is unhealthy.
-    fn particle_forces(&mut self) -> bool {
-        let World {
-            particles,
-            walls,
-            contacts,
-            materials,
-            settings,
-            pipeline,
-            ..
-        } = self;
-        let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        let (health, limit) = (&mut pipeline.health, settings.max_overlap_fraction);
-        if settings.planar {
-            let deferred = &pipeline.planar_deferred;
-            stage.particles::<Planar>(particles, contacts, deferred, health, limit)
-        } else {
-            stage.particles::<Space3>(particles, contacts, &pipeline.deferred, health, limit)
-        }
+            let finished =
+                stage.pairs::<Space3>(particles, contacts, deferred, health, wall_tally, limit);
+            lap(Stage::PairForces);
+            finished.unwrap_or_else(|| {
+                stage.particles::<Space3>(particles, contacts, deferred, health, limit)
+            })
+        };
+        lap(Stage::ParticleForces);
+        unhealthy
     }
 
     /// Per-segment wall forces: the force blocks' sums (made in the pair stage), added in block
