@@ -51,7 +51,8 @@ pub struct ContactSet {
     /// Pair k is (first[k], second[k]), first < second, sorted by (first, second).
     pub first: Vec<u32>,
     pub second: Vec<u32>,
-    /// Tangential spring of pair k.
+    /// Tangential spring of pair k: in 3D the displacement vector; in planar mode its signed
+    /// length along the tangent t = ŷ × n, kept in x ([`crate::contact::Space::spring`]).
     pub spring: Vec<Vector3>,
     /// Pairs whose first particle is i: first_offsets[i]..first_offsets[i+1].
     pub first_offsets: Vec<u32>,

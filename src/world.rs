@@ -388,12 +388,12 @@ impl PairInputs<'_> {
             effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
             effective_radius: radius[i] * radius[j] / reach,
         };
-        let mut history = S::linear(spring);
+        let mut history = S::spring(spring);
         let result = contact::evaluate(law, &kinematics, &mut history, dt);
-        *spring = S::linear_to_3d(history);
+        *spring = S::spring_to_3d(history);
         // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would be a
         // moment about the origin): the tangential force acts at the contact point.
-        let arm = S::moment(normal, result.tangential_force);
+        let arm = S::tangential_moment(normal, result.tangential_force);
         PairOutput {
             force: result.force,
             torque_first: -(arm * lever_i) + result.rolling_torque,
@@ -1001,10 +1001,11 @@ impl BlockTally {
     }
 }
 
-/// Format 3: pairs numbered by force block (format 2 listed them by second particle; format 1
-/// had six wall-contact slots per particle).
-const CHECKPOINT_FORMAT: u8 = 3;
-const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM3";
+/// Format 4: a planar pair's spring is its signed length along the tangent (format 3 kept it
+/// as a vector; format 2 listed pairs by second particle; format 1 had six wall-contact slots
+/// per particle).
+const CHECKPOINT_FORMAT: u8 = 4;
+const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM4";
 
 impl World {
     /// Advances by one time step.
@@ -1435,7 +1436,7 @@ impl World {
                     "written by another silo-dem (checkpoint format {}); this version reads format {CHECKPOINT_FORMAT}: rerun from the configuration",
                     *digit as char
                 ),
-                None => "missing SILODEM3 header".into(),
+                None => format!("missing {} header", String::from_utf8_lossy(CHECKPOINT_MAGIC)),
             }));
         }
         let mut world: World = bincode::deserialize(&bytes[CHECKPOINT_MAGIC.len()..])

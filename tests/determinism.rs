@@ -120,38 +120,64 @@ fn checkpoint_round_trip_is_bitwise() {
     .unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
     assert!(err.contains("format 1"), "{err}");
-    assert!(err.contains("reads format 3"), "{err}");
+    assert!(err.contains("reads format 4"), "{err}");
     // And so is one of format 2 (pairs listed by their second particle).
     std::fs::write(&old, b"SILODEM2 and then pairs by second particle").unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
     assert!(err.contains("format 2"), "{err}");
+    // And one of format 3 (a planar pair's spring kept as a vector).
+    std::fs::write(&old, b"SILODEM3 and then planar springs as vectors").unwrap();
+    let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
+    assert!(err.contains("format 3"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Planar mode runs the contact law in the x–z plane (2D vectors, rotation as one number).
-/// On in-plane motion the full 3D law computes the same numbers with extra exact zeros, so a
-/// planar bed stepped in planar mode and in 3D mode must agree value for value.
+/// Planar mode runs the contact law in the x–z plane (2D vectors, rotation as one number, the
+/// tangential spring as its signed length σ along the tangent t = ŷ × n). On in-plane motion
+/// the full 3D law computes the same physics: its spring, projected into each new tangent
+/// plane and rescaled, is σ t to rounding. So a settled planar bed, continued once in planar
+/// mode and once in 3D mode (springs converted to σ t), must agree to rounding, grown only by
+/// the bed's sensitivity. Measured: the largest difference in spin is 2e-16 rad/s after one
+/// step, 3e-14 after 100, then it grows about tenfold every 100 steps (a dense bed is
+/// chaotic: 3e-8 after 1,000), so the comparison runs 100 steps. A wrong sign or factor in
+/// either law differs at once, by orders more. (The contact module's tests compare the two
+/// laws on one contact over thousands of steps, where nothing is chaotic.)
 #[test]
 fn planar_kernel_matches_3d_kernel_on_in_plane_motion() {
-    let run = |planar: bool| {
-        let (particles, walls) = dense_bed(300, 11, true);
-        let mut settings = settings(5.2711e-6, 9.81);
-        settings.planar = planar;
-        let mut world = WorldBuilder::new(settings)
-            .particles(particles)
-            .walls(walls)
-            .materials(paper_materials())
-            .threads(1)
-            .build()
-            .unwrap();
-        for _ in 0..40_000 {
-            world.step().unwrap();
-        }
-        world
-    };
-    let (planar, full) = (run(true), run(false));
+    let (particles, walls) = dense_bed(300, 11, true);
+    let mut settings = settings(5.2711e-6, 9.81);
+    settings.planar = true;
+    let mut settled = WorldBuilder::new(settings)
+        .particles(particles)
+        .walls(walls)
+        .materials(paper_materials())
+        .threads(1)
+        .build()
+        .unwrap();
+    for _ in 0..40_000 {
+        settled.step().unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("silo-dem-planar-3d-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("settled.ckpt");
+    settled.save_checkpoint(&path).unwrap();
+    let mut planar = World::load_checkpoint(&path, 1).unwrap();
+    let mut full = World::load_checkpoint(&path, 1).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    full.settings.planar = false;
+    let contacts = &mut full.contacts;
+    for k in 0..contacts.spring.len() {
+        let (i, j) = (contacts.first[k] as usize, contacts.second[k] as usize);
+        let n = (full.particles.position[i] - full.particles.position[j]).normalize();
+        let tangent = silo_dem::math::Vector3::new(n.z, 0.0, -n.x);
+        contacts.spring[k] = tangent * contacts.spring[k].x;
+    }
     let in_contact = contacts_with_history(&planar);
-    assert!(in_contact > 15, "tangential history in use: {in_contact}");
+    assert!(in_contact > 100, "tangential history in use: {in_contact}");
+    for _ in 0..100 {
+        planar.step().unwrap();
+        full.step().unwrap();
+    }
     let mut worst: f64 = 0.0;
     for i in 0..planar.particles.len() {
         let (p, q) = (&planar.particles, &full.particles);
@@ -170,5 +196,5 @@ fn planar_kernel_matches_3d_kernel_on_in_plane_motion() {
         assert_eq!(q.angular_velocity[i].z, 0.0);
     }
     println!("{in_contact} contacts with history; largest planar/3D difference {worst:e}");
-    assert_eq!(worst, 0.0, "planar and 3D kernels differ by {worst:e}");
+    assert!(worst < 1e-11, "planar and 3D kernels differ by {worst:e}");
 }

@@ -40,8 +40,8 @@ pub struct ContactForce<S: Space> {
     pub force: S::Linear,
     /// Magnitude of the normal force (≥ 0).
     pub normal_force: Real,
-    /// Tangential part of `force`.
-    pub tangential_force: S::Linear,
+    /// Tangential part of `force`, in tangent coordinates.
+    pub tangential_force: S::Tangent,
     /// Rolling-resistance torque on i (the other body receives its opposite).
     pub rolling_torque: S::Angular,
 }
@@ -51,12 +51,12 @@ pub struct ContactForce<S: Space> {
 pub fn evaluate<S: Space>(
     law: &PairLaw,
     contact: &ContactKinematics<S>,
-    spring: &mut S::Linear,
+    spring: &mut S::Tangent,
     dt: Real,
 ) -> ContactForce<S> {
     let n = contact.normal;
     let normal_speed = contact.relative_velocity.dot(&n);
-    let tangential_velocity = contact.relative_velocity - n * normal_speed;
+    let tangential_velocity = S::tangential_part(contact.relative_velocity, n, normal_speed);
 
     let (elastic, normal_stiffness) =
         normal_elastic_force(&law.elastic, contact.overlap, contact.effective_radius);
@@ -75,9 +75,95 @@ pub fn evaluate<S: Space>(
     );
     let rolling_torque = rolling_resistance_torque(law, normal_force, contact);
     ContactForce {
-        force: n * normal_force + tangential,
+        force: n * normal_force + S::from_tangent(tangential, n),
         normal_force,
         tangential_force: tangential,
         rolling_torque,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::materials::NormalDamping;
+    use crate::math::Vector3;
+
+    /// One in-plane contact over 20,000 steps, its normal turning all the way round (a
+    /// sphere rolling over another), its tangential velocity swinging so that it sticks,
+    /// slides both ways and sticks again: the planar law (spring as σ along t = ŷ × n) and
+    /// the 3D law (spring vector carried into each new tangent plane) give the same force,
+    /// torque arm and spring to rounding, with no drift (measured: worst gaps 5e-14 of F_n in
+    /// force and moment, 1e-13 of the sliding spring length; a 1e-7 error in the planar
+    /// tangent shows as 3e-8).
+    #[test]
+    fn planar_law_is_the_3d_law_on_in_plane_contacts() {
+        let mut law = PairLaw::linear(1e5, 4e4, NormalDamping::MassSpecific(50.0), 0.5);
+        law.tangential_damping_ratio = 0.3;
+        let dt = 5e-6;
+        let (mut spring_3d, mut spring_planar) = (Vector3::zeros(), 0.0);
+        let (mut worst_force, mut worst_spring, mut worst_moment) = (0.0_f64, 0.0_f64, 0.0_f64);
+        let (mut slid, mut stuck) = (0, 0);
+        for step in 0..20_000 {
+            let t = step as Real * dt;
+            let angle = 60.0 * t;
+            let normal = Vector3::new(angle.sin(), 0.0, angle.cos());
+            let velocity = Vector3::new(
+                0.02 * (300.0 * t).sin() + 0.01,
+                0.0,
+                -0.003 * (70.0 * t).cos(),
+            );
+            let kinematics_3d = ContactKinematics::<Space3> {
+                normal,
+                overlap: 2e-5 * (1.0 + 0.5 * (40.0 * t).sin()),
+                relative_velocity: velocity,
+                relative_angular_velocity: Vector3::zeros(),
+                effective_mass: 1e-3,
+                effective_radius: 3e-3,
+            };
+            let kinematics_planar = ContactKinematics::<Planar> {
+                normal: Planar::linear(&normal),
+                overlap: kinematics_3d.overlap,
+                relative_velocity: Planar::linear(&velocity),
+                relative_angular_velocity: 0.0,
+                effective_mass: 1e-3,
+                effective_radius: 3e-3,
+            };
+            let full = evaluate(&law, &kinematics_3d, &mut spring_3d, dt);
+            let plane = evaluate(&law, &kinematics_planar, &mut spring_planar, dt);
+            let scale = full.normal_force;
+            assert_eq!(full.normal_force, plane.normal_force);
+            let force_gap = (full.force - Planar::linear_to_3d(plane.force)).norm() / scale;
+            let tangent = Vector3::new(normal.z, 0.0, -normal.x);
+            // Against the spring's length at the Coulomb limit (a near-zero spring would make
+            // a relative gap meaningless).
+            let spring_gap =
+                (spring_3d - tangent * spring_planar).norm() / (law.friction * scale / 4e4);
+            let moment_gap = (Space3::tangential_moment(normal, full.tangential_force).y
+                - Planar::tangential_moment(kinematics_planar.normal, plane.tangential_force))
+            .abs()
+                / scale;
+            worst_force = worst_force.max(force_gap);
+            worst_spring = worst_spring.max(spring_gap);
+            worst_moment = worst_moment.max(moment_gap);
+            if full.tangential_force.norm() >= 0.999_999 * law.friction * scale {
+                slid += 1;
+            } else {
+                stuck += 1;
+            }
+        }
+        println!("slid {slid}, stuck {stuck}; worst gaps: force {worst_force:e}, spring {worst_spring:e}, moment {worst_moment:e}");
+        assert!(slid > 1000 && stuck > 1000, "slid {slid}, stuck {stuck}");
+        assert!(
+            worst_force < 1e-12,
+            "force differs by {worst_force:e} of F_n"
+        );
+        assert!(
+            worst_spring < 1e-12,
+            "spring differs by {worst_spring:e} of μ F_n / k_t"
+        );
+        assert!(
+            worst_moment < 1e-12,
+            "moment differs by {worst_moment:e} of F_n"
+        );
     }
 }

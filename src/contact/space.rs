@@ -1,8 +1,11 @@
 //! The vector spaces the contact law runs in: full 3D, or the x–z plane of planar mode, where
 //! every y component of a position, velocity or force and every x and z component of an
 //! angular velocity is identically zero. The planar space drops those zeros instead of
-//! multiplying by them; it computes the same numbers as the 3D space on planar input (adding
-//! or multiplying exact zeros changes nothing), with about half the arithmetic.
+//! multiplying by them (adding or multiplying exact zeros changes nothing), and keeps a
+//! contact's tangential quantities as one number along the tangent t = ŷ × n, the whole
+//! tangent plane of a planar contact: the spring then turns with the contact exactly and for
+//! free, where 3D projects it and restores its length. On planar input it computes the 3D
+//! law's numbers to rounding, with well under half the arithmetic.
 
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 
@@ -139,6 +142,9 @@ pub trait Space: Copy + Send + Sync + 'static {
     type Linear: ContactVector;
     /// Angular velocities, torques.
     type Angular: ContactVector;
+    /// Coordinates in a contact's tangent plane (tangential velocity, spring, force): a 3D
+    /// vector in the plane normal to n; in planar mode one number, along t = ŷ × n.
+    type Tangent: ContactVector;
 
     fn linear(v: &Vector3) -> Self::Linear;
     fn angular(w: &Vector3) -> Self::Angular;
@@ -156,6 +162,19 @@ pub trait Space: Copy + Send + Sync + 'static {
     /// as they are: zero in planar mode).
     fn add_linear(sum: &mut Vector3, v: Self::Linear);
     fn add_angular(sum: &mut Vector3, w: Self::Angular);
+    /// The tangential part of v, whose normal part is `normal_part` = v·n.
+    fn tangential_part(v: Self::Linear, n: Self::Linear, normal_part: Real) -> Self::Tangent;
+    /// A tangent-plane quantity as a vector of the space.
+    fn from_tangent(t: Self::Tangent, n: Self::Linear) -> Self::Linear;
+    /// n × f for f in the tangent plane: the moment of a tangential force about a point at
+    /// unit distance behind the contact along n.
+    fn tangential_moment(n: Self::Linear, f: Self::Tangent) -> Self::Angular;
+    /// A stored spring (its 3D form, as the contact history keeps it) and back.
+    fn spring(stored: &Vector3) -> Self::Tangent;
+    fn spring_to_3d(s: Self::Tangent) -> Vector3;
+    /// Carries a spring of the previous step's tangent plane into the plane of n, keeping
+    /// its length.
+    fn carry_spring(s: Self::Tangent, n: Self::Linear) -> Self::Tangent;
 }
 
 /// Full 3D.
@@ -166,6 +185,7 @@ impl Space for Space3 {
     const PLANAR: bool = false;
     type Linear = Vector3;
     type Angular = Vector3;
+    type Tangent = Vector3;
     #[inline(always)]
     fn linear(v: &Vector3) -> Vector3 {
         *v
@@ -206,7 +226,60 @@ impl Space for Space3 {
     fn add_angular(sum: &mut Vector3, w: Vector3) {
         *sum += w;
     }
+    #[inline(always)]
+    fn tangential_part(v: Vector3, n: Vector3, normal_part: Real) -> Vector3 {
+        v - n * normal_part
+    }
+    #[inline(always)]
+    fn from_tangent(t: Vector3, _n: Vector3) -> Vector3 {
+        t
+    }
+    #[inline(always)]
+    fn tangential_moment(n: Vector3, f: Vector3) -> Vector3 {
+        n.cross(&f)
+    }
+    #[inline(always)]
+    fn spring(stored: &Vector3) -> Vector3 {
+        *stored
+    }
+    #[inline(always)]
+    fn spring_to_3d(s: Vector3) -> Vector3 {
+        s
+    }
+    /// The contact plane turns as the bodies roll: the spring is projected onto it and its
+    /// length restored by √(|s|²/|p|²) = 1/√(1 − r), r = (n·s)²/|s|². Between two steps the
+    /// normal turns by a tiny angle, r is of order 1e-12, and the series 1 + r/2 + 3r²/8 is
+    /// exact to rounding; 1/|s|² does not depend on n, so the one division overlaps the
+    /// distance computation instead of lengthening the chain every contact waits for.
+    #[inline(always)]
+    fn carry_spring(s: Vector3, n: Vector3) -> Vector3 {
+        let length_sq = s.norm_squared();
+        if length_sq > 0.0 {
+            let inverse_length_sq = 1.0 / length_sq;
+            let along_normal = n.dot(&s);
+            let projected = s - n * along_normal;
+            let r = along_normal * along_normal * inverse_length_sq;
+            if r < SERIES_LIMIT {
+                projected * (1.0 + r * (0.5 + 0.375 * r))
+            } else {
+                // A large turn (a spring nearly along n): the exact factor from |p|² summed
+                // directly, which keeps the direction when |s|² − (n·s)² would cancel.
+                let projected_sq = projected.norm_squared();
+                if projected_sq > 0.0 {
+                    projected * (length_sq / projected_sq).sqrt()
+                } else {
+                    Vector3::zeros()
+                }
+            }
+        } else {
+            s
+        }
+    }
 }
+
+/// Below this r = (n·s)²/|s|² the series for the length-restoring factor is exact to rounding
+/// (its first omitted term, 5r³/16, is below 4e-16).
+const SERIES_LIMIT: Real = 1e-5;
 
 /// The x–z plane, rotation about y only (planar mode).
 #[derive(Clone, Copy, Debug)]
@@ -216,6 +289,7 @@ impl Space for Planar {
     const PLANAR: bool = true;
     type Linear = PlaneVector;
     type Angular = Real;
+    type Tangent = Real;
     #[inline(always)]
     fn linear(v: &Vector3) -> PlaneVector {
         PlaneVector { x: v.x, z: v.z }
@@ -262,6 +336,38 @@ impl Space for Planar {
     #[inline(always)]
     fn add_angular(sum: &mut Vector3, w: Real) {
         sum.y += w;
+    }
+    #[inline(always)]
+    fn tangential_part(v: PlaneVector, n: PlaneVector, _normal_part: Real) -> Real {
+        // t = ŷ × n = (nz, 0, −nx)
+        v.x * n.z - v.z * n.x
+    }
+    #[inline(always)]
+    fn from_tangent(t: Real, n: PlaneVector) -> PlaneVector {
+        PlaneVector {
+            x: t * n.z,
+            z: -(t * n.x),
+        }
+    }
+    #[inline(always)]
+    fn tangential_moment(_n: PlaneVector, f: Real) -> Real {
+        // n × (f t) = f (n × (ŷ × n)) = f ŷ for a unit n.
+        f
+    }
+    /// The signed length is kept in x (y and z stay zero).
+    #[inline(always)]
+    fn spring(stored: &Vector3) -> Real {
+        stored.x
+    }
+    #[inline(always)]
+    fn spring_to_3d(s: Real) -> Vector3 {
+        Vector3::new(s, 0.0, 0.0)
+    }
+    /// The tangent plane of a planar contact is a line that turns with n: a spring measured
+    /// along it is carried into the new one as it is, length kept exactly.
+    #[inline(always)]
+    fn carry_spring(s: Real, _n: PlaneVector) -> Real {
+        s
     }
 }
 

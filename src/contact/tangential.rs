@@ -5,22 +5,19 @@ use super::{ContactKinematics, ContactVector, Space};
 use crate::materials::{ElasticLaw, PairLaw};
 use crate::math::Real;
 
-/// Below this r = (n·s)²/|s|² the series for the length-restoring factor is exact to rounding
-/// (its first omitted term, 5r³/16, is below 4e-16).
-const SERIES_LIMIT: Real = 1e-5;
-
-/// Tangential force on particle i; updates `spring` (the accumulated tangential displacement).
+/// Tangential force on particle i, in the tangent coordinates of the space; updates `spring`
+/// (the accumulated tangential displacement). `tangential_velocity` is in the same
+/// coordinates.
 #[inline(always)]
 pub fn tangential_force<S: Space>(
     law: &PairLaw,
     contact: &ContactKinematics<S>,
-    spring: &mut S::Linear,
-    tangential_velocity: S::Linear,
+    spring: &mut S::Tangent,
+    tangential_velocity: S::Tangent,
     normal_force: Real,
     normal_damping_coefficient: Real,
     dt: Real,
-) -> S::Linear {
-    let n = contact.normal;
+) -> S::Tangent {
     let stiffness = match law.elastic {
         ElasticLaw::Linear {
             tangential_stiffness,
@@ -31,31 +28,7 @@ pub fn tangential_force<S: Space>(
             ..
         } => 8.0 * effective_shear_modulus * (contact.effective_radius * contact.overlap).sqrt(),
     };
-    // The contact plane turns as the bodies roll: rotate the spring into it, keeping its length.
-    // The length is restored by the factor √(|s|²/|p|²) = 1/√(1 − r), r = (n·s)²/|s|². Between
-    // two steps the normal turns by a tiny angle, r is of order 1e-12, and the series
-    // 1 + r/2 + 3r²/8 is exact to rounding (next term 5r³/16); 1/|s|² does not depend on n, so
-    // the one division overlaps the distance computation instead of lengthening the chain of
-    // dependent operations every contact waits for.
-    let length_sq = spring.norm_squared();
-    if length_sq > 0.0 {
-        let inverse_length_sq = 1.0 / length_sq;
-        let along_normal = n.dot(spring);
-        let projected = *spring - n * along_normal;
-        let r = along_normal * along_normal * inverse_length_sq;
-        *spring = if r < SERIES_LIMIT {
-            projected * (1.0 + r * (0.5 + 0.375 * r))
-        } else {
-            // A large turn (a spring nearly along n): the exact factor from |p|² summed
-            // directly, which keeps the direction when |s|² − (n·s)² would cancel.
-            let projected_sq = projected.norm_squared();
-            if projected_sq > 0.0 {
-                projected * (length_sq / projected_sq).sqrt()
-            } else {
-                S::Linear::zeros()
-            }
-        };
-    }
+    *spring = S::carry_spring(*spring, contact.normal);
     *spring += tangential_velocity * dt;
 
     let damping = law.tangential_damping_ratio * normal_damping_coefficient;
@@ -70,7 +43,7 @@ pub fn tangential_force<S: Space>(
         *spring = if stiffness > 0.0 {
             -(force + tangential_velocity * damping) * (1.0 / stiffness)
         } else {
-            S::Linear::zeros()
+            S::Tangent::zeros()
         };
         force
     } else {
