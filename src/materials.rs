@@ -14,8 +14,22 @@ pub enum NormalDamping {
     Absolute(Real),
     /// force = γ·m_eff·v (1/s), the LAMMPS gran/hooke convention.
     MassSpecific(Real),
-    /// Coefficient of restitution e; the dashpot is derived per contact from m_eff and k_n.
-    Restitution(Real),
+    /// Coefficient of restitution e; the dashpot is derived per contact from m_eff and k_n
+    /// through the damping ratio ζ(e), worked out once ([`NormalDamping::restitution`])
+    /// rather than with a logarithm and a root in every contact.
+    Restitution {
+        restitution: Real,
+        damping_ratio: Real,
+    },
+}
+
+impl NormalDamping {
+    pub fn restitution(restitution: Real) -> Self {
+        Self::Restitution {
+            restitution,
+            damping_ratio: damping_ratio_from_restitution(restitution),
+        }
+    }
 }
 
 /// Damping ratio ζ = −ln e / √(π² + ln² e) of a linear spring–dashpot with restitution e.
@@ -108,7 +122,7 @@ impl PairLaw {
                                 range: "(0, 1] as a coefficient of restitution".into(),
                             });
                         }
-                        NormalDamping::Restitution(damping)
+                        NormalDamping::restitution(damping)
                     }
                 };
                 (elastic, damping)
@@ -137,7 +151,7 @@ impl PairLaw {
                     effective_youngs_modulus: youngs / (2.0 * (1.0 - poisson * poisson)),
                     effective_shear_modulus: shear / (2.0 * (2.0 - poisson)),
                 };
-                (elastic, NormalDamping::Restitution(restitution))
+                (elastic, NormalDamping::restitution(restitution))
             }
         };
         Ok(Self {
@@ -185,8 +199,8 @@ impl PairLaw {
                 let eta = match self.normal_damping {
                     NormalDamping::Absolute(c) => c / (2.0 * effective_mass),
                     NormalDamping::MassSpecific(gamma) => gamma / 2.0,
-                    NormalDamping::Restitution(e) => {
-                        damping_ratio_from_restitution(e) * omega0_sq.sqrt()
+                    NormalDamping::Restitution { damping_ratio, .. } => {
+                        damping_ratio * omega0_sq.sqrt()
                     }
                 };
                 let omega_sq = omega0_sq - eta * eta;

@@ -278,6 +278,21 @@ struct PairInputs<'a> {
 }
 
 impl PairInputs<'_> {
+    /// The same slices, each cut to the length of the positions where it is used: then the
+    /// optimiser knows they have one length, and one bounds check on an index serves all.
+    #[inline(always)]
+    fn of_one_length(self) -> Self {
+        let n = self.position.len();
+        Self {
+            position: &self.position[..n],
+            velocity: &self.velocity[..n],
+            angular_velocity: &self.angular_velocity[..n],
+            radius: &self.radius[..n],
+            mass: &self.mass[..n],
+            material: &self.material[..n],
+        }
+    }
+
     /// The contact law between particle i and the wall of `slot`, advancing the slot's spring
     /// and noting its force; None (and the slot cleared) when they do not touch. Gives the
     /// force, the overlap and the torque on the particle.
@@ -316,7 +331,8 @@ impl PairInputs<'_> {
             relative_velocity,
             relative_angular_velocity: spin,
             effective_mass: self.mass[i],
-            effective_radius: radius,
+            radius_product: radius,
+            radius_sum: 1.0,
         };
         let law = materials.wall_pair(self.material[i], wall.material);
         let result = contact::evaluate(law, &kinematics, &mut slot.spring, dt);
@@ -386,7 +402,8 @@ impl PairInputs<'_> {
             relative_velocity,
             relative_angular_velocity: spin_i - spin_j,
             effective_mass: mass[i] * mass[j] / (mass[i] + mass[j]),
-            effective_radius: radius[i] * radius[j] / reach,
+            radius_product: radius[i] * radius[j],
+            radius_sum: reach,
         };
         let mut history = S::spring(spring);
         let result = contact::evaluate(law, &kinematics, &mut history, dt);
@@ -720,6 +737,7 @@ impl<'a> ForceStage<'a> {
             tally,
             ..
         } = block;
+        let inputs = inputs.of_one_length();
         let len = force.len();
         let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
         let end = first_particle + len;

@@ -124,7 +124,7 @@ fn head_on_collisions_match_the_analytic_spring_dashpot() {
 fn strong_damping_from_restitution_gives_that_restitution() {
     // e = 0.5 as input; the clamp F_n ≥ 0 ends the contact when the force vanishes, before the
     // textbook (attractive) solution would, so the rebound is that of the clamped solution.
-    let law = linear_law(2.8322e4, 0.0, NormalDamping::Restitution(0.5), 0.0);
+    let law = linear_law(2.8322e4, 0.0, NormalDamping::restitution(0.5), 0.0);
     let materials = MaterialTable::single(law, law);
     let m = mass(RADIUS);
     let omega = (2.8322e4 / m).sqrt();

@@ -30,7 +30,19 @@ pub struct ContactKinematics<S: Space> {
     /// ω_i − ω_j (for rolling resistance).
     pub relative_angular_velocity: S::Angular,
     pub effective_mass: Real,
-    pub effective_radius: Real,
+    /// The radii as r_i r_j and r_i + r_j (a wall contact: r and 1): the effective radius
+    /// R* = r_i r_j / (r_i + r_j), which only the Hertz law and rolling resistance use, then
+    /// costs a division only in a law that needs it (2–4 % of the planar silo's step).
+    pub radius_product: Real,
+    pub radius_sum: Real,
+}
+
+impl<S: Space> ContactKinematics<S> {
+    /// R* = r_i r_j / (r_i + r_j); the particle's radius against a wall.
+    #[inline(always)]
+    pub fn effective_radius(&self) -> Real {
+        self.radius_product / self.radius_sum
+    }
 }
 
 /// What the law returns for particle i.
@@ -58,8 +70,7 @@ pub fn evaluate<S: Space>(
     let normal_speed = contact.relative_velocity.dot(&n);
     let tangential_velocity = S::tangential_part(contact.relative_velocity, n, normal_speed);
 
-    let (elastic, normal_stiffness) =
-        normal_elastic_force(&law.elastic, contact.overlap, contact.effective_radius);
+    let (elastic, normal_stiffness) = normal_elastic_force(&law.elastic, contact);
     let damping_coefficient = normal_damping_force(law, normal_stiffness, contact.effective_mass);
     // Never attractive: the dashpot may not pull the bodies together as they separate.
     let normal_force = crate::math::larger(elastic - damping_coefficient * normal_speed, 0.0);
@@ -118,7 +129,8 @@ mod tests {
                 relative_velocity: velocity,
                 relative_angular_velocity: Vector3::zeros(),
                 effective_mass: 1e-3,
-                effective_radius: 3e-3,
+                radius_product: 3e-3,
+                radius_sum: 1.0,
             };
             let kinematics_planar = ContactKinematics::<Planar> {
                 normal: Planar::linear(&normal),
@@ -126,7 +138,8 @@ mod tests {
                 relative_velocity: Planar::linear(&velocity),
                 relative_angular_velocity: 0.0,
                 effective_mass: 1e-3,
-                effective_radius: 3e-3,
+                radius_product: 3e-3,
+                radius_sum: 1.0,
             };
             let full = evaluate(&law, &kinematics_3d, &mut spring_3d, dt);
             let plane = evaluate(&law, &kinematics_planar, &mut spring_planar, dt);

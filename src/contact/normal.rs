@@ -1,15 +1,16 @@
 //! Normal part of the contact law: the elastic spring and the dashpot.
 
-use crate::materials::{damping_ratio_from_restitution, ElasticLaw, NormalDamping, PairLaw};
+use super::{ContactKinematics, Space};
+use crate::materials::{ElasticLaw, NormalDamping, PairLaw};
 use crate::math::Real;
 
 /// Elastic normal force and the current normal stiffness dF/dδ (for damping).
 #[inline(always)]
-pub fn normal_elastic_force(
+pub fn normal_elastic_force<S: Space>(
     elastic: &ElasticLaw,
-    overlap: Real,
-    effective_radius: Real,
+    contact: &ContactKinematics<S>,
 ) -> (Real, Real) {
+    let overlap = contact.overlap;
     match *elastic {
         ElasticLaw::Linear {
             normal_stiffness, ..
@@ -18,7 +19,7 @@ pub fn normal_elastic_force(
             effective_youngs_modulus,
             ..
         } => {
-            let contact_radius = (effective_radius * overlap).sqrt();
+            let contact_radius = (contact.effective_radius() * overlap).sqrt();
             let stiffness = 2.0 * effective_youngs_modulus * contact_radius;
             (2.0 / 3.0 * stiffness * overlap, stiffness)
         }
@@ -31,8 +32,10 @@ pub fn normal_damping_force(law: &PairLaw, normal_stiffness: Real, effective_mas
     match law.normal_damping {
         NormalDamping::Absolute(c) => c,
         NormalDamping::MassSpecific(gamma) => gamma * effective_mass,
-        NormalDamping::Restitution(e) => {
-            let zeta = damping_ratio_from_restitution(e);
+        NormalDamping::Restitution {
+            damping_ratio: zeta,
+            ..
+        } => {
             match law.elastic {
                 ElasticLaw::Linear { .. } => {
                     2.0 * zeta * (effective_mass * normal_stiffness).sqrt()

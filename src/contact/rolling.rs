@@ -22,5 +22,5 @@ pub fn rolling_resistance_torque<S: Space>(
     if speed < 1e-9 {
         return S::Angular::zeros();
     }
-    -(rolling * (law.rolling_friction * contact.effective_radius * normal_force / speed))
+    -(rolling * (law.rolling_friction * contact.effective_radius() * normal_force / speed))
 }

@@ -26,7 +26,7 @@ pub fn tangential_force<S: Space>(
         ElasticLaw::Hertz {
             effective_shear_modulus,
             ..
-        } => 8.0 * effective_shear_modulus * (contact.effective_radius * contact.overlap).sqrt(),
+        } => 8.0 * effective_shear_modulus * (contact.effective_radius() * contact.overlap).sqrt(),
     };
     *spring = S::carry_spring(*spring, contact.normal);
     *spring += tangential_velocity * dt;
@@ -72,7 +72,8 @@ mod tests {
                 relative_velocity: Vector3::zeros(),
                 relative_angular_velocity: Vector3::zeros(),
                 effective_mass: 1e-3,
-                effective_radius: 1e-3,
+                radius_product: 1e-3,
+                radius_sum: 1.0,
             };
             let original = Vector3::new(3e-6, 4e-6, 0.0);
             let mut spring = original;

@@ -802,7 +802,7 @@ impl Silo {
             "particles": config.particles, "contact": config.contact, "time_step_s": config.time_step_s,
             "gravity": config.gravity_m_per_s2, "solver": { "skin": config.solver.skin_fraction },
             "fill": { "ke": config.fill.settle_kinetic_energy_j, "max": config.fill.max_settle_time_s, "layers": config.fill.colour_layers },
-            "pressure": config.pressure, "seed": config.seed, "version": 6,
+            "pressure": config.pressure, "seed": config.seed, "version": 7,
         });
         // FNV-1a 64 over the canonical JSON text.
         let text = shaping.to_string();
