@@ -33,9 +33,8 @@ pub fn kick_and_drift(
     }
 }
 
-/// Half a kick, then the drift. Monomorphised per mode, and run over chunks whose arrays are
-/// all sliced to one length first, so that the inner loop has no mode tests and no bounds
-/// checks. (The closing half-kick, v ← v + ½Δt a with the new forces, is done by the world's
+/// Half a kick, then the drift. Monomorphised per mode, so that the inner loop has no mode
+/// tests. (The closing half-kick, v ← v + ½Δt a with the new forces, is done by the world's
 /// particle stage as each particle's forces are summed: [`half_kick`].)
 fn half_step<const PLANAR: bool>(
     particles: &mut ParticleSet,
@@ -43,7 +42,6 @@ fn half_step<const PLANAR: bool>(
     chunk: usize,
     watch: Option<DisplacementWatch>,
 ) -> bool {
-    let half = 0.5 * dt;
     let ParticleSet {
         position,
         velocity,
@@ -69,47 +67,82 @@ fn half_step<const PLANAR: bool>(
         .enumerate()
         .map(|(c, ((x, v), w))| {
             let start = c * chunk;
-            let len = x.len();
-            let range = start..start + len;
-            let (v, w) = (&mut v[..len], &mut w[..len]);
-            let (f, t, inv_m, inv_i, state) = (
-                &force[range.clone()],
-                &torque[range.clone()],
-                &inverse_mass[range.clone()],
-                &inverse_inertia[range.clone()],
-                &state[range.clone()],
-            );
-            // Two loops, so that the unwatched one carries no test for the watch.
-            match &watch {
-                Some(watch) => {
-                    let reference = &watch.reference[range][..len];
-                    let mut largest_sq: Real = 0.0;
-                    for k in 0..len {
-                        if state[k] & flags::ACTIVE != 0 {
-                            let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
-                            half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
-                            x[k] += v[k] * dt;
-                            largest_sq = larger(largest_sq, (x[k] - reference[k]).norm_squared());
-                        }
-                    }
-                    largest_sq > watch.limit_sq
-                }
-                _ => {
-                    for k in 0..len {
-                        if state[k] & flags::ACTIVE != 0 {
-                            let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
-                            half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
-                            x[k] += v[k] * dt;
-                        }
-                    }
-                    false
-                }
-            }
+            let range = start..start + x.len();
+            let part = DriftPart {
+                force: &force[range.clone()],
+                torque: &torque[range.clone()],
+                inverse_mass: &inverse_mass[range.clone()],
+                inverse_inertia: &inverse_inertia[range.clone()],
+                state: &state[range.clone()],
+                watch: watch.as_ref().map(|w| (&w.reference[range], w.limit_sq)),
+            };
+            kick_and_drift_part::<PLANAR>(x, v, w, &part, dt)
         })
         // A count, not `any`: `any` may stop early and leave chunks undrifted.
         .filter(|&moved| moved)
         .count();
     moved > 0
+}
+
+/// What the kick and drift of a run of particles read, cut to that run: forces, inverse
+/// masses, states, and the neighbour list's reference positions with the squared distance
+/// from them beyond which it must be rebuilt.
+pub(crate) struct DriftPart<'a> {
+    pub force: &'a [Vector3],
+    pub torque: &'a [Vector3],
+    pub inverse_mass: &'a [Real],
+    pub inverse_inertia: &'a [Real],
+    pub state: &'a [u8],
+    pub watch: Option<(&'a [Vector3], Real)>,
+}
+
+/// Half a kick and the drift of the run of particles `x`, `v`, `w` (of `part`'s length);
+/// returns whether one moved beyond the watch. Its arrays are all cut to one length first,
+/// so that the inner loop has no bounds checks; two loops, so that the unwatched one
+/// carries no test for the watch.
+#[inline(always)]
+pub(crate) fn kick_and_drift_part<const PLANAR: bool>(
+    x: &mut [Vector3],
+    v: &mut [Vector3],
+    w: &mut [Vector3],
+    part: &DriftPart<'_>,
+    dt: Real,
+) -> bool {
+    let half = 0.5 * dt;
+    let len = x.len();
+    let (v, w) = (&mut v[..len], &mut w[..len]);
+    let (f, t, inv_m, inv_i, state) = (
+        &part.force[..len],
+        &part.torque[..len],
+        &part.inverse_mass[..len],
+        &part.inverse_inertia[..len],
+        &part.state[..len],
+    );
+    match part.watch {
+        Some((reference, limit_sq)) => {
+            let reference = &reference[..len];
+            let mut largest_sq: Real = 0.0;
+            for k in 0..len {
+                if state[k] & flags::ACTIVE != 0 {
+                    let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
+                    half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
+                    x[k] += v[k] * dt;
+                    largest_sq = larger(largest_sq, (x[k] - reference[k]).norm_squared());
+                }
+            }
+            largest_sq > limit_sq
+        }
+        None => {
+            for k in 0..len {
+                if state[k] & flags::ACTIVE != 0 {
+                    let (a, alpha) = (half * inv_m[k], half * inv_i[k]);
+                    half_kick::<PLANAR>(&mut v[k], &mut w[k], &f[k], &t[k], a, alpha);
+                    x[k] += v[k] * dt;
+                }
+            }
+            false
+        }
+    }
 }
 
 /// Half a kick of one particle with accelerations `a`·f and `alpha`·t (a = ½Δt/m,

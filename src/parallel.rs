@@ -129,3 +129,206 @@ pub(crate) fn for_each_block<T: Blocks>(
     }
     work(blocks.end - 1, rest);
 }
+
+/// A slice shared by the members of a [`team`] through the phases of one step. Each phase
+/// hands out its parts by claims ([`Phase`]), so that no two members hold overlapping parts,
+/// and a whole slice is only read in a phase in which no member writes it: the phase
+/// barriers order every write before the reads of the next phase. The borrows it gives are
+/// made inside a phase and end with it.
+#[cfg(feature = "parallel")]
+pub(crate) struct SharedMut<'a, T> {
+    start: *mut T,
+    len: usize,
+    _borrow: std::marker::PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: a SharedMut is a `&mut [T]` cut up between threads: sending or sharing it is sound
+// when sending the parts is (T: Send) and reading them from several threads is (T: Sync).
+#[cfg(feature = "parallel")]
+unsafe impl<T: Send> Send for SharedMut<'_, T> {}
+#[cfg(feature = "parallel")]
+unsafe impl<T: Send + Sync> Sync for SharedMut<'_, T> {}
+
+#[cfg(feature = "parallel")]
+impl<'a, T> SharedMut<'a, T> {
+    pub(crate) fn new(slice: &'a mut [T]) -> Self {
+        Self {
+            start: slice.as_mut_ptr(),
+            len: slice.len(),
+            _borrow: std::marker::PhantomData,
+        }
+    }
+
+    /// Elements `range`, to write.
+    ///
+    /// # Safety
+    /// While the borrow lives, no other borrow of these elements may (from [`Self::part`],
+    /// [`Self::part_mut`] or [`Self::whole`]).
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn part_mut(&self, range: std::ops::Range<usize>) -> &mut [T] {
+        assert!(range.start <= range.end && range.end <= self.len);
+        // SAFETY: in bounds (checked), and exclusive by the caller's contract.
+        unsafe { std::slice::from_raw_parts_mut(self.start.add(range.start), range.len()) }
+    }
+
+    /// Elements `range`, to read.
+    ///
+    /// # Safety
+    /// While the borrow lives, no borrow from [`Self::part_mut`] of these elements may.
+    pub(crate) unsafe fn part(&self, range: std::ops::Range<usize>) -> &[T] {
+        assert!(range.start <= range.end && range.end <= self.len);
+        // SAFETY: in bounds (checked), and not written meanwhile by the caller's contract.
+        unsafe { std::slice::from_raw_parts(self.start.add(range.start), range.len()) }
+    }
+
+    /// All elements, to read.
+    ///
+    /// # Safety
+    /// As [`Self::part`], for every element.
+    pub(crate) unsafe fn whole(&self) -> &[T] {
+        // SAFETY: the caller's contract.
+        unsafe { self.part(0..self.len) }
+    }
+}
+
+/// The claims and completion count of one phase of a [`team`]'s step: a phase is a list of
+/// units of work (particle runs, force blocks) that may run in any order and on any member.
+#[cfg(feature = "parallel")]
+pub(crate) struct Phase<'s> {
+    claimed: &'s [std::sync::atomic::AtomicBool],
+    done: &'s std::sync::atomic::AtomicUsize,
+}
+
+#[cfg(feature = "parallel")]
+impl Phase<'_> {
+    /// Runs the units of this phase that `member` (of `members`) gets to claim: its own
+    /// share in order first (so that each member keeps working on the particles it worked
+    /// on in the phase before), then any left in the others' shares, from their far ends; then
+    /// waits until every unit has run. Every member that waits has found all units claimed,
+    /// so it waits only for members that are running one: a member that is late to start
+    /// finds its share done for it.
+    pub(crate) fn run(&self, member: usize, members: usize, mut work: impl FnMut(usize)) {
+        use std::sync::atomic::Ordering;
+        let units = self.claimed.len();
+        let share = |m: usize| m * units / members..(m + 1) * units / members;
+        let mut claim_and_run = |u: usize| {
+            if !self.claimed[u].swap(true, Ordering::Relaxed) {
+                work(u);
+                self.done.fetch_add(1, Ordering::Release);
+            }
+        };
+        share(member).for_each(&mut claim_and_run);
+        for other in 1..members {
+            share((member + other) % members)
+                .rev()
+                .for_each(&mut claim_and_run);
+        }
+        let mut spins = 0u32;
+        while self.done.load(Ordering::Acquire) < units {
+            // A member busy with a unit on a core that is shared (more members than cores)
+            // gets the core back sooner if the waiting one yields.
+            if spins < 1 << 12 {
+                spins += 1;
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// Scratch of a [`team`]'s step: the claims of its phases' units and their completion
+/// counts, reused from step to step.
+#[cfg(feature = "parallel")]
+#[derive(Debug, Default)]
+pub(crate) struct TeamScratch {
+    claimed: Vec<std::sync::atomic::AtomicBool>,
+    done: Vec<std::sync::atomic::AtomicUsize>,
+}
+
+#[cfg(feature = "parallel")]
+impl TeamScratch {
+    /// Phases of `units[p]` units each, all unclaimed.
+    pub(crate) fn phases<const P: usize>(&mut self, units: [usize; P]) -> [Phase<'_>; P] {
+        use std::sync::atomic::{AtomicBool, AtomicUsize};
+        let total = units.iter().sum();
+        self.claimed.resize_with(total, AtomicBool::default);
+        self.done
+            .resize_with(P.max(self.done.len()), AtomicUsize::default);
+        for claim in &mut self.claimed {
+            *claim.get_mut() = false;
+        }
+        for done in &mut self.done {
+            *done.get_mut() = 0;
+        }
+        let mut rest = self.claimed.as_slice();
+        std::array::from_fn(|p| {
+            let (claimed, tail) = rest.split_at(units[p]);
+            rest = tail;
+            Phase {
+                claimed,
+                done: &self.done[p],
+            }
+        })
+    }
+}
+
+/// Runs `member(k)` for every member k of `members` at once, one per worker of the pool
+/// (by nested `rayon::join`, which needs no allocation): the team of a step whose phases are
+/// separated by [`Phase::run`]'s waits rather than by one fork and join each.
+#[cfg(feature = "parallel")]
+pub(crate) fn team(members: std::ops::Range<usize>, member: &(impl Fn(usize) + Sync)) {
+    if members.len() <= 1 {
+        member(members.start);
+        return;
+    }
+    let middle = members.start + members.len() / 2;
+    rayon::join(
+        || team(members.start..middle, member),
+        || team(middle..members.end, member),
+    );
+}
+
+#[cfg(all(test, feature = "parallel"))]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// Every unit of every phase runs exactly once, whatever the number of members (also more
+    /// than the cores), and a phase sees all of the phase before.
+    #[test]
+    fn team_phases_run_each_unit_once_in_order() {
+        for members in 1..=5 {
+            let pool = WorkerPool::new(members);
+            let mut scratch = TeamScratch::default();
+            for units in [0, 1, 7, 64] {
+                let first: Vec<AtomicUsize> = (0..units).map(|_| AtomicUsize::new(0)).collect();
+                let second: Vec<AtomicUsize> = (0..units).map(|_| AtomicUsize::new(0)).collect();
+                let [one, two] = scratch.phases([units, units]);
+                let members_now = pool.threads();
+                pool.install(|| {
+                    team(0..members_now, &|member| {
+                        one.run(member, members_now, |u| {
+                            // Units that take a while, so that a member that did not wait
+                            // would start on the second phase while the first still runs.
+                            let mut x = u as f64;
+                            for _ in 0..20_000 {
+                                x = std::hint::black_box(x * 0.999 + 1.0);
+                            }
+                            first[u].fetch_add(1 + (x < 0.0) as usize, Ordering::Relaxed);
+                        });
+                        two.run(member, members_now, |u| {
+                            let seen: usize = first.iter().map(|c| c.load(Ordering::Relaxed)).sum();
+                            second[u].fetch_add(seen, Ordering::Relaxed);
+                        });
+                    })
+                });
+                assert!(first.iter().all(|c| c.load(Ordering::Relaxed) == 1));
+                assert!(
+                    second.iter().all(|c| c.load(Ordering::Relaxed) == units),
+                    "{members} members, {units} units: a unit of the second phase ran before the first was done"
+                );
+            }
+        }
+    }
+}

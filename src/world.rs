@@ -15,6 +15,8 @@ use crate::neighbors::{ContactSet, NeighborScratch, WallContact, MAX_WALL_CONTAC
 use rayon::prelude::*;
 
 use crate::parallel::{for_each_block, par_chunks_mut, Blocks, WorkerPool};
+#[cfg(feature = "parallel")]
+use crate::parallel::{team, SharedMut, TeamScratch};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
 
@@ -91,6 +93,28 @@ impl Stage {
 pub struct StageTimings {
     pub seconds: [f64; 7],
     pub steps: u64,
+    /// Steps run from the drift to the closing half-kick as one team of workers (two or
+    /// more workers, neighbour lists kept); the others ran stage by stage.
+    pub team_steps: u64,
+}
+
+/// The clock of one step: each stage's time is added as it ends.
+struct StageClock {
+    timings: StageTimings,
+    last: Instant,
+}
+
+impl StageClock {
+    fn lap(&mut self, stage: Stage) {
+        self.lap_at(stage, Instant::now());
+    }
+
+    /// `stage` ended at `end`.
+    fn lap_at(&mut self, stage: Stage, end: Instant) {
+        let end = end.max(self.last);
+        self.timings.seconds[stage as usize] += (end - self.last).as_secs_f64();
+        self.last = end;
+    }
 }
 
 impl StageTimings {
@@ -151,6 +175,8 @@ pub struct Pipeline {
     /// Worst overlap of each particle this step: in metres after the pair stage, then as a
     /// fraction of the radius (NaN: non-finite force).
     health: Vec<Real>,
+    #[cfg(feature = "parallel")]
+    team: TeamScratch,
     pub timings: StageTimings,
 }
 
@@ -561,65 +587,27 @@ impl<'a> ForceStage<'a> {
         overlap_limit: Real,
     ) -> Option<bool> {
         let n = particles.len();
-        deferred.resize(contacts.deferred_count(), DeferredHalf::default());
-        worst_overlap.resize(n, 0.0);
-        let block_count = n.div_ceil(contacts.block_size.max(1));
-        tally.prepare(self.walls, block_count);
-        let ParticleSet {
-            position,
-            velocity,
-            angular_velocity,
-            force,
-            torque,
-            radius,
-            mass,
-            inverse_mass,
-            inverse_inertia,
-            material,
-            flags: state,
-            ..
-        } = particles;
-        let state = &state[..n];
-        let ContactSet {
-            first,
-            second,
-            spring,
-            first_offsets,
-            deferred_start,
-            deferred_offsets,
-            deferred_of,
-            block_size,
-            wall_count,
-            wall_contacts,
-            ..
-        } = contacts;
-        let (first, second, wall_count) = (first.as_slice(), second.as_slice(), &wall_count[..n]);
-        let (deferred_offsets, deferred_of) = (deferred_offsets.as_slice(), deferred_of.as_slice());
-        let BlockTally {
-            segment_start,
-            segments,
-            normal_force: tally_normal,
-            force: tally_force,
-        } = tally;
-        let (segment_start, segments) = (segment_start.as_slice(), *segments);
+        let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
+        let a = StageArrays::split(n, particles, contacts, tally);
+        let segments = a.segments;
         // Slices of one common length n: once `i < n` is checked for one array the optimiser
         // drops the same check for the others (one bounds check per particle, not six).
         macro_rules! inputs {
             () => {
                 BlockInputs {
                     pairs: PairInputs {
-                        position: &position[..n],
-                        velocity: &velocity[..n],
-                        angular_velocity: &angular_velocity[..n],
-                        radius: &radius[..n],
-                        mass: &mass[..n],
-                        material: &material[..n],
+                        position: &a.position[..n],
+                        velocity: &a.velocity[..n],
+                        angular_velocity: &a.angular_velocity[..n],
+                        radius: a.radius,
+                        mass: a.mass,
+                        material: a.material,
                     },
-                    first,
-                    second,
-                    wall_count,
-                    state,
-                    segment_start,
+                    first: a.first,
+                    second: a.second,
+                    wall_count: a.wall_count,
+                    state: a.state,
+                    segment_start: a.segment_start,
                 }
             };
         }
@@ -629,20 +617,20 @@ impl<'a> ForceStage<'a> {
                 first_particle: 0,
                 first_pair: 0,
                 first_deferred: 0,
-                force: &mut force[..n],
-                torque: &mut torque[..n],
+                force: a.force,
+                torque: a.torque,
                 worst_overlap: &mut worst_overlap[..n],
-                springs: spring,
+                springs: a.spring,
                 deferred,
-                wall_slots: &mut wall_contacts[..n * MAX_WALL_CONTACTS],
+                wall_slots: a.wall_contacts,
                 tally: SegmentTally {
                     segments,
-                    normal_force: tally_normal,
-                    force: tally_force,
+                    normal_force: a.tally_normal,
+                    force: a.tally_force,
                 },
-                block_size: *block_size,
-                first_offsets,
-                deferred_start,
+                block_size: a.block_size,
+                first_offsets: a.first_offsets,
+                deferred_start: a.deferred_start,
             };
             let shared = inputs!();
             for_each_block(true, 0..block_count, blocks, &|_, block: PairBlock<S>| {
@@ -656,55 +644,255 @@ impl<'a> ForceStage<'a> {
         // block's deferred halves were written by earlier blocks. The arithmetic is the same
         // as in the separate particle stage, so results do not depend on the thread count.
         let mut unhealthy = false;
-        let block = *block_size;
         for b in 0..block_count {
-            let p = b * block..((b + 1) * block).min(n);
-            let q = first_offsets[p.start] as usize..first_offsets[p.end] as usize;
-            let d = deferred_start[b] as usize..deferred_start[b + 1] as usize;
-            let t = b * segments..(b + 1) * segments;
+            let span = BlockSpan::of(b, n, &a);
+            let p = span.particles.clone();
             let part = PairBlock::<S> {
                 first_block: b,
                 first_particle: p.start,
-                first_pair: q.start,
-                first_deferred: d.start,
-                force: &mut force[p.clone()],
-                torque: &mut torque[p.clone()],
+                first_pair: span.pairs.start,
+                first_deferred: span.deferred.start,
+                force: &mut a.force[p.clone()],
+                torque: &mut a.torque[p.clone()],
                 worst_overlap: &mut worst_overlap[p.clone()],
-                springs: &mut spring[q],
-                deferred: &mut deferred[d],
-                wall_slots: &mut wall_contacts
-                    [p.start * MAX_WALL_CONTACTS..p.end * MAX_WALL_CONTACTS],
+                springs: &mut a.spring[span.pairs],
+                deferred: &mut deferred[span.deferred],
+                wall_slots: &mut a.wall_contacts[span.wall_slots],
                 tally: SegmentTally {
                     segments,
-                    normal_force: &mut tally_normal[t.clone()],
-                    force: &mut tally_force[t],
+                    normal_force: &mut a.tally_normal[span.tally.clone()],
+                    force: &mut a.tally_force[span.tally],
                 },
-                block_size: block,
-                first_offsets,
-                deferred_start,
+                block_size: a.block_size,
+                first_offsets: a.first_offsets,
+                deferred_start: a.deferred_start,
             };
             self.block_pass(&inputs!(), part);
             let finish = FinalizeInputs {
-                position,
-                radius,
-                inverse_mass,
-                inverse_inertia,
-                state,
-                deferred_offsets,
-                deferred_of,
+                position: a.position,
+                radius: a.radius,
+                inverse_mass: a.inverse_mass,
+                inverse_inertia: a.inverse_inertia,
+                state: a.state,
+                deferred_offsets: a.deferred_offsets,
+                deferred_of: a.deferred_of,
                 deferred,
                 overlap_limit,
             };
             let range = ParticleRange {
-                force: &mut force[p.clone()],
-                torque: &mut torque[p.clone()],
-                velocity: &mut velocity[p.clone()],
-                angular_velocity: &mut angular_velocity[p.clone()],
+                force: &mut a.force[p.clone()],
+                torque: &mut a.torque[p.clone()],
+                velocity: &mut a.velocity[p.clone()],
+                angular_velocity: &mut a.angular_velocity[p.clone()],
                 health: &mut worst_overlap[p.clone()],
             };
             unhealthy |= finalize_particles::<S>(p, range, &finish, 0.5 * self.dt);
         }
         Some(unhealthy)
+    }
+
+    /// Sizes the pair stage's scratch for `n` particles; returns the number of force blocks.
+    fn prepare_pairs<S: Space>(
+        &self,
+        n: usize,
+        contacts: &ContactSet,
+        deferred: &mut Vec<DeferredHalf<S>>,
+        worst_overlap: &mut Vec<Real>,
+        tally: &mut BlockTally,
+    ) -> usize {
+        deferred.resize(contacts.deferred_count(), DeferredHalf::default());
+        worst_overlap.resize(n, 0.0);
+        let block_count = n.div_ceil(contacts.block_size.max(1));
+        tally.prepare(self.walls, block_count);
+        block_count
+    }
+
+    /// The step from the kick and drift to the closing half-kick as one team of `members`
+    /// workers (one fork and join instead of three): the kick and drift, then (unless a
+    /// particle has moved beyond `watch`, when the team stops there for the neighbour lists
+    /// to be rebuilt) the pair stage block by block, then the particle stage. Each phase
+    /// waits for the one before; each unit of work does exactly what it does in the
+    /// separate stages, so that the results are the same bits.
+    #[cfg(feature = "parallel")]
+    #[allow(clippy::too_many_arguments)]
+    fn team<S: Space>(
+        &self,
+        members: usize,
+        particles: &mut ParticleSet,
+        contacts: &mut ContactSet,
+        deferred: &mut Vec<DeferredHalf<S>>,
+        worst_overlap: &mut Vec<Real>,
+        tally: &mut BlockTally,
+        scratch: &mut TeamScratch,
+        overlap_limit: Real,
+        limit_sq: Real,
+        ends: &[std::sync::OnceLock<Instant>; 2],
+    ) -> TeamOutcome {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let n = particles.len();
+        let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
+        let a = StageArrays::split(n, particles, contacts, tally);
+        let StageArrays {
+            radius,
+            mass,
+            inverse_mass,
+            inverse_inertia,
+            material,
+            state,
+            first,
+            second,
+            first_offsets,
+            deferred_start,
+            deferred_offsets,
+            deferred_of,
+            wall_count,
+            reference,
+            segment_start,
+            segments,
+            ..
+        } = a;
+        // Particle runs of the kick and drift and of the particle stage: the same runs, so
+        // that a member finishes the particles it drifted.
+        let run = self.chunk.clamp(1, n.max(1));
+        let runs = n.div_ceil(run);
+        let [drift, pairs, finish] = scratch.phases([runs, block_count, runs]);
+        let (moved, unhealthy) = (AtomicBool::new(false), AtomicBool::new(false));
+        let position = SharedMut::new(a.position);
+        let velocity = SharedMut::new(a.velocity);
+        let angular_velocity = SharedMut::new(a.angular_velocity);
+        let force = SharedMut::new(a.force);
+        let torque = SharedMut::new(a.torque);
+        let worst_overlap = SharedMut::new(&mut worst_overlap[..n]);
+        let springs = SharedMut::new(a.spring);
+        let deferred = SharedMut::new(deferred);
+        let wall_slots = SharedMut::new(a.wall_contacts);
+        let tally_normal = SharedMut::new(a.tally_normal);
+        let tally_force = SharedMut::new(a.tally_force);
+        let block = a.block_size;
+        let half = 0.5 * self.dt;
+        let member = |member: usize| {
+            // SAFETY (every `part_mut`, `part` and `whole` below): each unit's parts are
+            // its own particles, pairs, deferred slots, wall slots and tally rows, which no
+            // other unit of the same phase touches (blocks and runs do not overlap; a pair,
+            // its spring and its deferred slot belong to its first particle's block), and
+            // a unit is run by the one member that claimed it. What a phase reads whole is
+            // written in no unit of that phase (the drift writes positions and velocities,
+            // which the pairs read whole; the pairs write deferred halves, which the
+            // particle stage reads whole), and `Phase::run` returns only once every unit
+            // of its phase has run.
+            drift.run(member, members, |u| {
+                let r = u * run..((u + 1) * run).min(n);
+                let part = integrator::DriftPart {
+                    force: unsafe { force.part(r.clone()) },
+                    torque: unsafe { torque.part(r.clone()) },
+                    inverse_mass: &inverse_mass[r.clone()],
+                    inverse_inertia: &inverse_inertia[r.clone()],
+                    state: &state[r.clone()],
+                    watch: Some((&reference[r.clone()], limit_sq)),
+                };
+                let (x, v, w) = unsafe {
+                    (
+                        position.part_mut(r.clone()),
+                        velocity.part_mut(r.clone()),
+                        angular_velocity.part_mut(r),
+                    )
+                };
+                let beyond = if S::PLANAR {
+                    integrator::kick_and_drift_part::<true>(x, v, w, &part, self.dt)
+                } else {
+                    integrator::kick_and_drift_part::<false>(x, v, w, &part, self.dt)
+                };
+                if beyond {
+                    moved.store(true, Ordering::Relaxed);
+                }
+            });
+            if member == 0 {
+                let _ = ends[0].set(Instant::now());
+            }
+            if moved.load(Ordering::Relaxed) {
+                return;
+            }
+            pairs.run(member, members, |b| {
+                let shared = BlockInputs {
+                    pairs: PairInputs {
+                        position: unsafe { position.whole() },
+                        velocity: unsafe { velocity.whole() },
+                        angular_velocity: unsafe { angular_velocity.whole() },
+                        radius,
+                        mass,
+                        material,
+                    },
+                    first,
+                    second,
+                    wall_count,
+                    state,
+                    segment_start,
+                };
+                let span =
+                    BlockSpan::of_offsets(b, n, block, first_offsets, deferred_start, segments);
+                let p = span.particles.clone();
+                let part = unsafe {
+                    PairBlock::<S> {
+                        first_block: b,
+                        first_particle: p.start,
+                        first_pair: span.pairs.start,
+                        first_deferred: span.deferred.start,
+                        force: force.part_mut(p.clone()),
+                        torque: torque.part_mut(p.clone()),
+                        worst_overlap: worst_overlap.part_mut(p),
+                        springs: springs.part_mut(span.pairs),
+                        deferred: deferred.part_mut(span.deferred),
+                        wall_slots: wall_slots.part_mut(span.wall_slots),
+                        tally: SegmentTally {
+                            segments,
+                            normal_force: tally_normal.part_mut(span.tally.clone()),
+                            force: tally_force.part_mut(span.tally),
+                        },
+                        block_size: block,
+                        first_offsets,
+                        deferred_start,
+                    }
+                };
+                self.block_pass(&shared, part);
+            });
+            if member == 0 {
+                let _ = ends[1].set(Instant::now());
+            }
+            finish.run(member, members, |u| {
+                let r = u * run..((u + 1) * run).min(n);
+                let inputs = FinalizeInputs {
+                    position: unsafe { position.whole() },
+                    radius,
+                    inverse_mass,
+                    inverse_inertia,
+                    state,
+                    deferred_offsets,
+                    deferred_of,
+                    deferred: unsafe { deferred.whole() },
+                    overlap_limit,
+                };
+                let range = unsafe {
+                    ParticleRange {
+                        force: force.part_mut(r.clone()),
+                        torque: torque.part_mut(r.clone()),
+                        velocity: velocity.part_mut(r.clone()),
+                        angular_velocity: angular_velocity.part_mut(r.clone()),
+                        health: worst_overlap.part_mut(r.clone()),
+                    }
+                };
+                if finalize_particles::<S>(r, range, &inputs, half) {
+                    unhealthy.store(true, Ordering::Relaxed);
+                }
+            });
+        };
+        team(0..members, &member);
+        if moved.into_inner() {
+            TeamOutcome::MustRebuild
+        } else {
+            TeamOutcome::Finished {
+                unhealthy: unhealthy.into_inner(),
+            }
+        }
     }
 
     /// One force block of the pair stage: gravity, its pairs, its wall contacts and their
@@ -885,6 +1073,128 @@ impl<'a> ForceStage<'a> {
     }
 }
 
+/// The arrays of the pair and particle stages, taken out of their sets once, each cut to
+/// its length for `n` particles.
+struct StageArrays<'a> {
+    position: &'a mut [Vector3],
+    velocity: &'a mut [Vector3],
+    angular_velocity: &'a mut [Vector3],
+    force: &'a mut [Vector3],
+    torque: &'a mut [Vector3],
+    radius: &'a [Real],
+    mass: &'a [Real],
+    inverse_mass: &'a [Real],
+    inverse_inertia: &'a [Real],
+    material: &'a [u16],
+    state: &'a [u8],
+    first: &'a [u32],
+    second: &'a [u32],
+    spring: &'a mut [Vector3],
+    first_offsets: &'a [u32],
+    deferred_start: &'a [u32],
+    deferred_offsets: &'a [u32],
+    deferred_of: &'a [u32],
+    block_size: usize,
+    wall_count: &'a [u8],
+    wall_contacts: &'a mut [WallContact],
+    /// The neighbour list's reference positions (empty while it has none).
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    reference: &'a [Vector3],
+    segment_start: &'a [usize],
+    segments: usize,
+    tally_normal: &'a mut [Real],
+    tally_force: &'a mut [Vector3],
+}
+
+impl<'a> StageArrays<'a> {
+    fn split(
+        n: usize,
+        particles: &'a mut ParticleSet,
+        contacts: &'a mut ContactSet,
+        tally: &'a mut BlockTally,
+    ) -> Self {
+        let reference = &contacts.reference_position;
+        Self {
+            position: &mut particles.position[..n],
+            velocity: &mut particles.velocity[..n],
+            angular_velocity: &mut particles.angular_velocity[..n],
+            force: &mut particles.force[..n],
+            torque: &mut particles.torque[..n],
+            radius: &particles.radius[..n],
+            mass: &particles.mass[..n],
+            inverse_mass: &particles.inverse_mass[..n],
+            inverse_inertia: &particles.inverse_inertia[..n],
+            material: &particles.material[..n],
+            state: &particles.flags[..n],
+            first: &contacts.first,
+            second: &contacts.second,
+            spring: &mut contacts.spring,
+            first_offsets: &contacts.first_offsets,
+            deferred_start: &contacts.deferred_start,
+            deferred_offsets: &contacts.deferred_offsets,
+            deferred_of: &contacts.deferred_of,
+            block_size: contacts.block_size.max(1),
+            wall_count: &contacts.wall_count[..n],
+            wall_contacts: &mut contacts.wall_contacts[..n * MAX_WALL_CONTACTS],
+            reference: &reference[..if reference.len() == n { n } else { 0 }],
+            segment_start: &tally.segment_start,
+            segments: tally.segments,
+            tally_normal: &mut tally.normal_force,
+            tally_force: &mut tally.force,
+        }
+    }
+}
+
+/// What force block b owns: its particles, its pairs (and springs), its deferred slots, its
+/// wall slots and its row of segment sums.
+struct BlockSpan {
+    particles: std::ops::Range<usize>,
+    pairs: std::ops::Range<usize>,
+    deferred: std::ops::Range<usize>,
+    wall_slots: std::ops::Range<usize>,
+    tally: std::ops::Range<usize>,
+}
+
+impl BlockSpan {
+    fn of(b: usize, n: usize, arrays: &StageArrays<'_>) -> Self {
+        Self::of_offsets(
+            b,
+            n,
+            arrays.block_size,
+            arrays.first_offsets,
+            arrays.deferred_start,
+            arrays.segments,
+        )
+    }
+
+    fn of_offsets(
+        b: usize,
+        n: usize,
+        block_size: usize,
+        first_offsets: &[u32],
+        deferred_start: &[u32],
+        segments: usize,
+    ) -> Self {
+        let p = b * block_size..((b + 1) * block_size).min(n);
+        Self {
+            pairs: first_offsets[p.start] as usize..first_offsets[p.end] as usize,
+            deferred: deferred_start[b] as usize..deferred_start[b + 1] as usize,
+            wall_slots: p.start * MAX_WALL_CONTACTS..p.end * MAX_WALL_CONTACTS,
+            tally: b * segments..(b + 1) * segments,
+            particles: p,
+        }
+    }
+}
+
+/// How a team's step ended.
+#[cfg(feature = "parallel")]
+enum TeamOutcome {
+    /// A particle moved beyond the neighbour list's skin: the team stopped after the drift.
+    MustRebuild,
+    /// Forces and the closing half-kick are done; whether a particle is unhealthy.
+    Finished { unhealthy: bool },
+}
+
 /// What finishing a range of particles reads: the particles' fixed data and the deferred halves.
 struct FinalizeInputs<'a, S: Space> {
     position: &'a [Vector3],
@@ -1055,26 +1365,45 @@ impl World {
     fn step_stages(&mut self) -> Result<(), StepError> {
         let dt = self.settings.time_step;
         let planar = self.settings.planar;
-        let chunk = self.pipeline.pool.chunk(self.particles.len());
-        let mut clock = Instant::now();
-        let mut lap = |timings: &mut StageTimings, stage: Stage| {
-            let now = Instant::now();
-            timings.seconds[stage as usize] += (now - clock).as_secs_f64();
-            clock = now;
+        let n = self.particles.len();
+        let chunk = self.pipeline.pool.chunk(n);
+        let mut clock = StageClock {
+            timings: std::mem::take(&mut self.pipeline.timings),
+            last: Instant::now(),
         };
-        let mut timings = std::mem::take(&mut self.pipeline.timings);
 
         // Walls first, so that the drift can check every particle against what is left of
         // the skin in the same pass.
         self.move_walls(dt);
-        lap(&mut timings, Stage::MoveWalls);
+        clock.lap(Stage::MoveWalls);
 
-        let watch = self.contacts.displacement_watch(self.particles.len());
-        let must_rebuild = watch.is_none();
-        let moved = integrator::kick_and_drift(&mut self.particles, dt, planar, chunk, watch);
-        lap(&mut timings, Stage::KickDrift);
+        // With two or more workers, a step that keeps its neighbour lists runs from the
+        // drift to the closing half-kick as one team; one that must rebuild them (known
+        // only after the drift) goes on stage by stage.
+        let mut must_rebuild = self.contacts.displacement_watch(n).is_none();
+        #[cfg_attr(not(feature = "parallel"), allow(unused_mut))]
+        let mut drifted = false;
+        #[cfg(feature = "parallel")]
+        if let (Some(watch), true) = (
+            self.contacts.displacement_watch(n),
+            self.pipeline.pool.threads() > 1,
+        ) {
+            match self.team_stages(watch.limit_sq, &mut clock) {
+                TeamOutcome::Finished { unhealthy } => {
+                    clock.timings.team_steps += 1;
+                    return self.finish_step(dt, unhealthy, clock);
+                }
+                TeamOutcome::MustRebuild => (must_rebuild, drifted) = (true, true),
+            }
+        }
+        if !drifted {
+            let watch = self.contacts.displacement_watch(n);
+            must_rebuild |=
+                integrator::kick_and_drift(&mut self.particles, dt, planar, chunk, watch);
+            clock.lap(Stage::KickDrift);
+        }
 
-        if must_rebuild || moved {
+        if must_rebuild {
             self.contacts.rebuild(
                 &self.particles,
                 &self.walls,
@@ -1083,21 +1412,30 @@ impl World {
                 self.step_count,
             )?;
         }
-        lap(&mut timings, Stage::Neighbors);
+        clock.lap(Stage::Neighbors);
 
-        let unhealthy = self.force_stages(|stage| lap(&mut timings, stage));
+        let unhealthy = self.force_stages(|stage| clock.lap(stage));
+        self.finish_step(dt, unhealthy, clock)
+    }
 
+    /// The stages after the forces: the wall tally and the health checks.
+    fn finish_step(
+        &mut self,
+        dt: Real,
+        unhealthy: bool,
+        mut clock: StageClock,
+    ) -> Result<(), StepError> {
         self.tally_walls();
-        lap(&mut timings, Stage::WallTally);
+        clock.lap(Stage::WallTally);
 
         let checked = if unhealthy {
             self.check_health()
         } else {
             Ok(())
         };
-        lap(&mut timings, Stage::Checks);
-        timings.steps += 1;
-        self.pipeline.timings = timings;
+        clock.lap(Stage::Checks);
+        clock.timings.steps += 1;
+        self.pipeline.timings = clock.timings;
         checked.map_err(|error| self.keep_failed_state(error))?;
 
         self.time += dt;
@@ -1127,6 +1465,62 @@ impl World {
             }
         }
         self.contacts.wall_motion += largest;
+    }
+
+    /// The team's step ([`ForceStage::team`]); its phases' times are those seen by the
+    /// first member.
+    #[cfg(feature = "parallel")]
+    fn team_stages(&mut self, limit_sq: Real, clock: &mut StageClock) -> TeamOutcome {
+        let World {
+            particles,
+            walls,
+            contacts,
+            materials,
+            settings,
+            pipeline,
+            ..
+        } = self;
+        let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
+        let members = pipeline.pool.threads();
+        let Pipeline {
+            deferred,
+            planar_deferred,
+            health,
+            wall_tally,
+            team,
+            ..
+        } = pipeline;
+        let limit = settings.max_overlap_fraction;
+        let ends: [std::sync::OnceLock<Instant>; 2] = Default::default();
+        let outcome = if settings.planar {
+            stage.team::<Planar>(
+                members,
+                particles,
+                contacts,
+                planar_deferred,
+                health,
+                wall_tally,
+                team,
+                limit,
+                limit_sq,
+                &ends,
+            )
+        } else {
+            stage.team::<Space3>(
+                members, particles, contacts, deferred, health, wall_tally, team, limit, limit_sq,
+                &ends,
+            )
+        };
+        for (stage, end) in [Stage::KickDrift, Stage::PairForces].into_iter().zip(&ends) {
+            if let Some(&end) = end.get() {
+                clock.lap_at(stage, end);
+            }
+        }
+        clock.lap(match outcome {
+            TeamOutcome::MustRebuild => Stage::KickDrift,
+            TeamOutcome::Finished { .. } => Stage::ParticleForces,
+        });
+        outcome
     }
 
     /// The two force stages: gravity, the pair and wall forces block by block, then each

@@ -11,8 +11,16 @@ fn bed(threads: usize) -> World {
 }
 
 fn bed_of(count: usize, threads: usize) -> World {
-    let (particles, walls) = dense_bed(count, 7, false);
-    WorldBuilder::new(settings(5.2711e-6, 9.81))
+    bed_in(count, threads, false)
+}
+
+fn bed_in(count: usize, threads: usize, planar: bool) -> World {
+    // A planar bed is one layer deep: in a box 0.3 m wide it is about as high as wide.
+    let width = if planar { 0.3 } else { 0.06 };
+    let (particles, walls) = dense_bed_of_width(count, 7, planar, width);
+    let mut settings = settings(5.2711e-6, 9.81);
+    settings.planar = planar;
+    WorldBuilder::new(settings)
         .particles(particles)
         .walls(walls)
         .materials(paper_materials())
@@ -44,11 +52,27 @@ fn contacts_with_history(world: &World) -> usize {
 
 #[test]
 fn one_two_and_three_threads_give_identical_bits() {
+    thread_counts_agree(false);
+}
+
+/// The same in planar mode (the paper's silo), whose pair stage runs in the x–z plane.
+#[test]
+fn one_two_and_three_threads_give_identical_bits_in_planar_mode() {
+    thread_counts_agree(true);
+}
+
+fn thread_counts_agree(planar: bool) {
     // 2,000 spheres: four force blocks, so pairs that cross blocks (their second half is
-    // gathered later) are exercised, split across threads in different ways.
-    let mut worlds: Vec<World> = [1, 2, 3].into_iter().map(|t| bed_of(2000, t)).collect();
+    // gathered later) are exercised, split across threads in different ways. With two or
+    // more workers most steps run as one team from the drift to the closing half-kick, and
+    // those that rebuild the neighbour lists run stage by stage: both kinds must occur.
+    let mut worlds: Vec<World> = [1, 2, 3]
+        .into_iter()
+        .map(|t| bed_in(2000, t, planar))
+        .collect();
     assert_eq!(worlds[1].threads(), 2);
     assert_eq!(worlds[2].threads(), 3);
+    let rebuilds_before = worlds[1].contacts.rebuilds;
     for _ in 0..20_000 {
         for world in &mut worlds {
             world.step().unwrap();
@@ -56,10 +80,15 @@ fn one_two_and_three_threads_give_identical_bits() {
     }
     let one = &worlds[0];
     let in_contact = contacts_with_history(one);
+    let timings = worlds[1].timings();
     println!(
-        "{} listed pairs ({} across force blocks), {in_contact} with tangential history",
+        "{} listed pairs ({} across force blocks), {in_contact} with tangential history; \
+         with 2 workers {} of {} steps as a team, {} rebuilds",
         one.contacts.pair_count(),
-        one.contacts.deferred_count()
+        one.contacts.deferred_count(),
+        timings.team_steps,
+        timings.steps,
+        worlds[1].contacts.rebuilds - rebuilds_before
     );
     assert!(in_contact > 40, "tangential history in use: {in_contact}");
     assert!(
@@ -67,6 +96,20 @@ fn one_two_and_three_threads_give_identical_bits() {
         "pairs across force blocks: {}",
         one.contacts.deferred_count()
     );
+    assert_eq!(
+        one.timings().team_steps,
+        0,
+        "one worker runs stage by stage"
+    );
+    for world in &worlds[1..] {
+        let timings = world.timings();
+        assert!(
+            timings.team_steps > timings.steps / 2 && timings.team_steps < timings.steps,
+            "{} of {} steps as a team",
+            timings.team_steps,
+            timings.steps
+        );
+    }
     assert_eq!(bits(one), bits(&worlds[1]));
     assert_eq!(bits(one), bits(&worlds[2]));
     // The wall forces too (each force block sums its own, then the blocks are added in order).

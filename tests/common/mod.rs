@@ -115,6 +115,11 @@ pub fn analytic_collision(kn: Real, effective_mass: Real, gamma_per_s: Real) -> 
 
 /// A dense random bed of `n` spheres dropped into a box with four side walls and a floor.
 pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
+    dense_bed_of_width(n, seed, planar, 0.06)
+}
+
+/// [`dense_bed`] in a box `width` wide.
+pub fn dense_bed_of_width(n: usize, seed: u64, planar: bool, width: f64) -> (ParticleSet, WallSet) {
     let mut rng = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
@@ -124,7 +129,6 @@ pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
             .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64) / ((1u64 << 53) as f64)
     };
-    let width = 0.06;
     let spacing = 2.2 * 0.00375;
     let per_row = (width / spacing) as usize - 1;
     let mut set = ParticleSet::new();
