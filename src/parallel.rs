@@ -225,9 +225,10 @@ impl Phase<'_> {
         }
         let mut spins = 0u32;
         while self.done.load(Ordering::Acquire) < units {
-            // A member busy with a unit on a core that is shared (more members than cores)
-            // gets the core back sooner if the waiting one yields.
-            if spins < 1 << 12 {
+            // A few µs of spinning covers the usual wait; then the waiting member yields, so
+            // that a member or a middleware thread sharing its core gets it back (as rayon's
+            // idle workers do).
+            if spins < 1 << 7 {
                 spins += 1;
                 std::hint::spin_loop();
             } else {
