@@ -254,8 +254,7 @@ impl TeamScratch {
         use std::sync::atomic::{AtomicBool, AtomicUsize};
         let total = units.iter().sum();
         self.claimed.resize_with(total, AtomicBool::default);
-        self.done
-            .resize_with(P.max(self.done.len()), AtomicUsize::default);
+        self.done.resize_with(P, AtomicUsize::default);
         for claim in &mut self.claimed {
             *claim.get_mut() = false;
         }

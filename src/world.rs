@@ -589,7 +589,7 @@ impl<'a> ForceStage<'a> {
         let n = particles.len();
         let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
         let a = StageArrays::split(n, particles, contacts, tally);
-        let segments = a.segments;
+        let layout = a.layout;
         // Slices of one common length n: once `i < n` is checked for one array the optimiser
         // drops the same check for the others (one bounds check per particle, not six).
         macro_rules! inputs {
@@ -624,13 +624,13 @@ impl<'a> ForceStage<'a> {
                 deferred,
                 wall_slots: a.wall_contacts,
                 tally: SegmentTally {
-                    segments,
+                    segments: layout.segments,
                     normal_force: a.tally_normal,
                     force: a.tally_force,
                 },
-                block_size: a.block_size,
-                first_offsets: a.first_offsets,
-                deferred_start: a.deferred_start,
+                block_size: layout.block_size,
+                first_offsets: layout.first_offsets,
+                deferred_start: layout.deferred_start,
             };
             let shared = inputs!();
             for_each_block(true, 0..block_count, blocks, &|_, block: PairBlock<S>| {
@@ -645,7 +645,7 @@ impl<'a> ForceStage<'a> {
         // as in the separate particle stage, so results do not depend on the thread count.
         let mut unhealthy = false;
         for b in 0..block_count {
-            let span = BlockSpan::of(b, n, &a);
+            let span = layout.span(b);
             let p = span.particles.clone();
             let part = PairBlock::<S> {
                 first_block: b,
@@ -659,13 +659,13 @@ impl<'a> ForceStage<'a> {
                 deferred: &mut deferred[span.deferred],
                 wall_slots: &mut a.wall_contacts[span.wall_slots],
                 tally: SegmentTally {
-                    segments,
+                    segments: layout.segments,
                     normal_force: &mut a.tally_normal[span.tally.clone()],
                     force: &mut a.tally_force[span.tally],
                 },
-                block_size: a.block_size,
-                first_offsets: a.first_offsets,
-                deferred_start: a.deferred_start,
+                block_size: layout.block_size,
+                first_offsets: layout.first_offsets,
+                deferred_start: layout.deferred_start,
             };
             self.block_pass(&inputs!(), part);
             let finish = FinalizeInputs {
@@ -741,14 +741,12 @@ impl<'a> ForceStage<'a> {
             state,
             first,
             second,
-            first_offsets,
-            deferred_start,
             deferred_offsets,
             deferred_of,
+            layout,
             wall_count,
             reference,
             segment_start,
-            segments,
             ..
         } = a;
         // Particle runs of the kick and drift and of the particle stage: the same runs, so
@@ -768,7 +766,6 @@ impl<'a> ForceStage<'a> {
         let wall_slots = SharedMut::new(a.wall_contacts);
         let tally_normal = SharedMut::new(a.tally_normal);
         let tally_force = SharedMut::new(a.tally_force);
-        let block = a.block_size;
         let half = 0.5 * self.dt;
         let member = |member: usize| {
             // SAFETY (every `part_mut`, `part` and `whole` below): each unit's parts are
@@ -828,8 +825,7 @@ impl<'a> ForceStage<'a> {
                     state,
                     segment_start,
                 };
-                let span =
-                    BlockSpan::of_offsets(b, n, block, first_offsets, deferred_start, segments);
+                let span = layout.span(b);
                 let p = span.particles.clone();
                 let part = unsafe {
                     PairBlock::<S> {
@@ -844,13 +840,13 @@ impl<'a> ForceStage<'a> {
                         deferred: deferred.part_mut(span.deferred),
                         wall_slots: wall_slots.part_mut(span.wall_slots),
                         tally: SegmentTally {
-                            segments,
+                            segments: layout.segments,
                             normal_force: tally_normal.part_mut(span.tally.clone()),
                             force: tally_force.part_mut(span.tally),
                         },
-                        block_size: block,
-                        first_offsets,
-                        deferred_start,
+                        block_size: layout.block_size,
+                        first_offsets: layout.first_offsets,
+                        deferred_start: layout.deferred_start,
                     }
                 };
                 self.block_pass(&shared, part);
@@ -1090,18 +1086,15 @@ struct StageArrays<'a> {
     first: &'a [u32],
     second: &'a [u32],
     spring: &'a mut [Vector3],
-    first_offsets: &'a [u32],
-    deferred_start: &'a [u32],
     deferred_offsets: &'a [u32],
     deferred_of: &'a [u32],
-    block_size: usize,
+    layout: BlockLayout<'a>,
     wall_count: &'a [u8],
     wall_contacts: &'a mut [WallContact],
     /// The neighbour list's reference positions (empty while it has none).
     #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
     reference: &'a [Vector3],
     segment_start: &'a [usize],
-    segments: usize,
     tally_normal: &'a mut [Real],
     tally_force: &'a mut [Vector3],
 }
@@ -1129,16 +1122,19 @@ impl<'a> StageArrays<'a> {
             first: &contacts.first,
             second: &contacts.second,
             spring: &mut contacts.spring,
-            first_offsets: &contacts.first_offsets,
-            deferred_start: &contacts.deferred_start,
             deferred_offsets: &contacts.deferred_offsets,
             deferred_of: &contacts.deferred_of,
-            block_size: contacts.block_size.max(1),
+            layout: BlockLayout {
+                particles: n,
+                block_size: contacts.block_size.max(1),
+                first_offsets: &contacts.first_offsets,
+                deferred_start: &contacts.deferred_start,
+                segments: tally.segments,
+            },
             wall_count: &contacts.wall_count[..n],
             wall_contacts: &mut contacts.wall_contacts[..n * MAX_WALL_CONTACTS],
             reference: &reference[..if reference.len() == n { n } else { 0 }],
             segment_start: &tally.segment_start,
-            segments: tally.segments,
             tally_normal: &mut tally.normal_force,
             tally_force: &mut tally.force,
         }
@@ -1155,32 +1151,25 @@ struct BlockSpan {
     tally: std::ops::Range<usize>,
 }
 
-impl BlockSpan {
-    fn of(b: usize, n: usize, arrays: &StageArrays<'_>) -> Self {
-        Self::of_offsets(
-            b,
-            n,
-            arrays.block_size,
-            arrays.first_offsets,
-            arrays.deferred_start,
-            arrays.segments,
-        )
-    }
+/// How the particles, pairs, deferred slots and segment sums divide into force blocks.
+#[derive(Clone, Copy)]
+struct BlockLayout<'a> {
+    particles: usize,
+    block_size: usize,
+    first_offsets: &'a [u32],
+    deferred_start: &'a [u32],
+    segments: usize,
+}
 
-    fn of_offsets(
-        b: usize,
-        n: usize,
-        block_size: usize,
-        first_offsets: &[u32],
-        deferred_start: &[u32],
-        segments: usize,
-    ) -> Self {
-        let p = b * block_size..((b + 1) * block_size).min(n);
-        Self {
-            pairs: first_offsets[p.start] as usize..first_offsets[p.end] as usize,
-            deferred: deferred_start[b] as usize..deferred_start[b + 1] as usize,
+impl BlockLayout<'_> {
+    /// What block b owns.
+    fn span(&self, b: usize) -> BlockSpan {
+        let p = b * self.block_size..((b + 1) * self.block_size).min(self.particles);
+        BlockSpan {
+            pairs: self.first_offsets[p.start] as usize..self.first_offsets[p.end] as usize,
+            deferred: self.deferred_start[b] as usize..self.deferred_start[b + 1] as usize,
             wall_slots: p.start * MAX_WALL_CONTACTS..p.end * MAX_WALL_CONTACTS,
-            tally: b * segments..(b + 1) * segments,
+            tally: b * self.segments..(b + 1) * self.segments,
             particles: p,
         }
     }
@@ -1380,15 +1369,13 @@ impl World {
         // With two or more workers, a step that keeps its neighbour lists runs from the
         // drift to the closing half-kick as one team; one that must rebuild them (known
         // only after the drift) goes on stage by stage.
-        let mut must_rebuild = self.contacts.displacement_watch(n).is_none();
+        let limit_sq = self.contacts.displacement_watch(n).map(|w| w.limit_sq);
+        let mut must_rebuild = limit_sq.is_none();
         #[cfg_attr(not(feature = "parallel"), allow(unused_mut))]
         let mut drifted = false;
         #[cfg(feature = "parallel")]
-        if let (Some(watch), true) = (
-            self.contacts.displacement_watch(n),
-            self.pipeline.pool.threads() > 1,
-        ) {
-            match self.team_stages(watch.limit_sq, &mut clock) {
+        if let (Some(limit_sq), true) = (limit_sq, self.pipeline.pool.threads() > 1) {
+            match self.team_stages(limit_sq, &mut clock) {
                 TeamOutcome::Finished { unhealthy } => {
                     clock.timings.team_steps += 1;
                     return self.finish_step(dt, unhealthy, clock);
