@@ -177,97 +177,53 @@ impl ContactSet {
         step: u64,
     ) -> Result<(), StepError> {
         let n = particles.len();
+        let had_history = self.set_aside_pairs(n, scratch);
+        let grid = CellGrid::cover(particles, self.skin, planar);
+        scratch.bin(particles, &grid);
+        self.list_pairs(particles, &grid, scratch, had_history);
+        self.number_deferred_pairs(n, &mut scratch.particle_cell);
+        self.list_wall_candidates(particles, walls, had_history, step)?;
+
+        self.reference_position.clear();
+        self.reference_position
+            .extend_from_slice(&particles.position);
+        self.wall_motion = 0.0;
+        self.valid = true;
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    /// Moves the pair lists into the scratch (their springs are carried over from there) and
+    /// empties them; true when the old lists belong to the same particles.
+    fn set_aside_pairs(&mut self, n: usize, scratch: &mut NeighborScratch) -> bool {
         std::mem::swap(&mut self.first, &mut scratch.old_first);
         std::mem::swap(&mut self.second, &mut scratch.old_second);
         std::mem::swap(&mut self.spring, &mut scratch.old_spring);
         std::mem::swap(&mut self.first_offsets, &mut scratch.old_offsets);
-        let had_history = scratch.old_offsets.len() == n + 1;
         self.first.clear();
         self.second.clear();
         self.spring.clear();
         self.first_offsets.clear();
+        scratch.old_offsets.len() == n + 1
+    }
 
-        // Linked cells over the active particles' bounding box.
-        let mut lo = Vector3::repeat(Real::INFINITY);
-        let mut hi = Vector3::repeat(Real::NEG_INFINITY);
-        let mut max_radius: Real = 0.0;
-        for i in 0..n {
-            if particles.is_active(i) {
-                lo = lo.inf(&particles.position[i]);
-                hi = hi.sup(&particles.position[i]);
-                max_radius = max_radius.max(particles.radius[i]);
-            }
-        }
-        let mut cell = 2.0 * max_radius + self.skin;
-        let extent = if lo.x.is_finite() {
-            hi - lo
+    /// Lists the pairs (i, j > i) closer than their radii plus the skin from the binned
+    /// particles, each particle's partners sorted, and carries the springs of pairs that
+    /// persist.
+    fn list_pairs(
+        &mut self,
+        particles: &ParticleSet,
+        grid: &CellGrid,
+        scratch: &NeighborScratch,
+        had_history: bool,
+    ) {
+        let n = particles.len();
+        let [nx, ny, nz] = grid.dims;
+        let (ky, ky_span) = if grid.planar {
+            (0usize, 0usize)
         } else {
-            Vector3::zeros()
+            (1, 1)
         };
-        let dims = |cell: Real| -> [usize; 3] {
-            [
-                (extent.x / cell) as usize + 1,
-                if planar {
-                    1
-                } else {
-                    (extent.y / cell) as usize + 1
-                },
-                (extent.z / cell) as usize + 1,
-            ]
-        };
-        // A few far-flung particles must not make the grid huge.
-        while {
-            let d = dims(cell);
-            d[0] * d[1] * d[2] > 4 * n + 64
-        } {
-            cell *= 1.5;
-        }
-        let [nx, ny, nz] = dims(cell);
-        let cells = nx * ny * nz;
-        let cell_of = |p: &Vector3| -> usize {
-            let cx = (((p.x - lo.x) / cell) as usize).min(nx - 1);
-            let cy = if planar {
-                0
-            } else {
-                (((p.y - lo.y) / cell) as usize).min(ny - 1)
-            };
-            let cz = (((p.z - lo.z) / cell) as usize).min(nz - 1);
-            (cz * ny + cy) * nx + cx
-        };
-        scratch.cell_start.clear();
-        scratch.cell_start.resize(cells + 1, 0);
-        scratch.particle_cell.clear();
-        scratch.particle_cell.resize(n, u32::MAX);
-        for i in 0..n {
-            if particles.is_active(i) {
-                let c = cell_of(&particles.position[i]);
-                scratch.particle_cell[i] = c as u32;
-                scratch.cell_start[c + 1] += 1;
-            }
-        }
-        for c in 0..cells {
-            scratch.cell_start[c + 1] += scratch.cell_start[c];
-        }
-        let active = scratch.cell_start[cells] as usize;
-        scratch.cell_particles.clear();
-        scratch.cell_particles.resize(active, 0);
-        {
-            // Fill using cell_start as moving cursors, then restore.
-            for i in 0..n {
-                let c = scratch.particle_cell[i];
-                if c != u32::MAX {
-                    let slot = &mut scratch.cell_start[c as usize];
-                    scratch.cell_particles[*slot as usize] = i as u32;
-                    *slot += 1;
-                }
-            }
-            for c in (1..=cells).rev() {
-                scratch.cell_start[c] = scratch.cell_start[c - 1];
-            }
-            scratch.cell_start[0] = 0;
-        }
-
-        let (ky, ky_span) = if planar { (0usize, 0usize) } else { (1, 1) };
         for i in 0..n {
             self.first_offsets.push(self.first.len() as u32);
             let c = scratch.particle_cell[i];
@@ -320,12 +276,19 @@ impl ContactSet {
             }
         }
         self.first_offsets.push(self.first.len() as u32);
+    }
 
-        self.number_deferred_pairs(n, &mut scratch.particle_cell);
-
-        // Wall candidates, history merged by wall id, in place: each particle's old slots are
-        // copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second
-        // copy of the slots is kept (it would be a quarter of the memory per particle).
+    /// Wall candidates, history merged by wall id, in place: each particle's old slots are
+    /// copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second
+    /// copy of the slots is kept (it would be a quarter of the memory per particle).
+    fn list_wall_candidates(
+        &mut self,
+        particles: &ParticleSet,
+        walls: &WallSet,
+        had_history: bool,
+        step: u64,
+    ) -> Result<(), StepError> {
+        let n = particles.len();
         let old_walls = had_history && self.wall_count.len() == n;
         if !old_walls {
             self.wall_count.clear();
@@ -376,13 +339,117 @@ impl ContactSet {
             }
             self.wall_count[i] = count as u8;
         }
-
-        self.reference_position.clear();
-        self.reference_position
-            .extend_from_slice(&particles.position);
-        self.wall_motion = 0.0;
-        self.valid = true;
-        self.rebuilds += 1;
         Ok(())
+    }
+}
+
+/// The linked-cell grid of one rebuild over the active particles' bounding box: cells of
+/// twice the largest radius plus the skin (one cell in y in planar mode).
+#[derive(Clone, Copy, Debug)]
+struct CellGrid {
+    lo: Vector3,
+    cell: Real,
+    dims: [usize; 3],
+    planar: bool,
+}
+
+impl CellGrid {
+    fn cover(particles: &ParticleSet, skin: Real, planar: bool) -> Self {
+        let mut lo = Vector3::repeat(Real::INFINITY);
+        let mut hi = Vector3::repeat(Real::NEG_INFINITY);
+        let mut max_radius: Real = 0.0;
+        for i in 0..particles.len() {
+            if particles.is_active(i) {
+                lo = lo.inf(&particles.position[i]);
+                hi = hi.sup(&particles.position[i]);
+                max_radius = max_radius.max(particles.radius[i]);
+            }
+        }
+        let mut cell = 2.0 * max_radius + skin;
+        let extent = if lo.x.is_finite() {
+            hi - lo
+        } else {
+            Vector3::zeros()
+        };
+        let dims = |cell: Real| -> [usize; 3] {
+            [
+                (extent.x / cell) as usize + 1,
+                if planar {
+                    1
+                } else {
+                    (extent.y / cell) as usize + 1
+                },
+                (extent.z / cell) as usize + 1,
+            ]
+        };
+        // A few far-flung particles must not make the grid huge.
+        let n = particles.len();
+        while {
+            let d = dims(cell);
+            d[0] * d[1] * d[2] > 4 * n + 64
+        } {
+            cell *= 1.5;
+        }
+        CellGrid {
+            lo,
+            cell,
+            dims: dims(cell),
+            planar,
+        }
+    }
+
+    fn cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    fn cell_of(&self, p: &Vector3) -> usize {
+        let [nx, ny, nz] = self.dims;
+        let cx = (((p.x - self.lo.x) / self.cell) as usize).min(nx - 1);
+        let cy = if self.planar {
+            0
+        } else {
+            (((p.y - self.lo.y) / self.cell) as usize).min(ny - 1)
+        };
+        let cz = (((p.z - self.lo.z) / self.cell) as usize).min(nz - 1);
+        (cz * ny + cy) * nx + cx
+    }
+}
+
+impl NeighborScratch {
+    /// Sorts the active particles into the grid's cells (counting sort): the particles of
+    /// cell c are cell_particles[cell_start[c]..cell_start[c + 1]], in index order.
+    fn bin(&mut self, particles: &ParticleSet, grid: &CellGrid) {
+        let n = particles.len();
+        let cells = grid.cells();
+        self.cell_start.clear();
+        self.cell_start.resize(cells + 1, 0);
+        self.particle_cell.clear();
+        self.particle_cell.resize(n, u32::MAX);
+        for i in 0..n {
+            if particles.is_active(i) {
+                let c = grid.cell_of(&particles.position[i]);
+                self.particle_cell[i] = c as u32;
+                self.cell_start[c + 1] += 1;
+            }
+        }
+        for c in 0..cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        let active = self.cell_start[cells] as usize;
+        self.cell_particles.clear();
+        self.cell_particles.resize(active, 0);
+        // Fill using cell_start as moving cursors, then restore.
+        for i in 0..n {
+            let c = self.particle_cell[i];
+            if c != u32::MAX {
+                let slot = &mut self.cell_start[c as usize];
+                self.cell_particles[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+        }
+        for c in (1..=cells).rev() {
+            self.cell_start[c] = self.cell_start[c - 1];
+        }
+        self.cell_start[0] = 0;
     }
 }
