@@ -21,6 +21,7 @@ pub mod neighbors;
 pub mod output_path;
 mod parallel;
 pub mod particles;
+pub mod progress;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod report;

@@ -1,7 +1,6 @@
 //! `silo-dem simulate`: fill, discharge and measure the silo, then write the summary, the
 //! time series and the figures. The node reuses [`Run`] step by step.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -682,66 +681,7 @@ impl Run {
     }
 }
 
-/// Terminal progress bar (simulated time, real-time factor, ETA), or log lines off a terminal.
-pub struct Progress {
-    terminal: bool,
-    enabled: bool,
-    started: Instant,
-    last: Instant,
-}
-
-impl Progress {
-    pub fn new(enabled: bool) -> Self {
-        Self {
-            terminal: std::io::stderr().is_terminal(),
-            enabled,
-            started: Instant::now(),
-            last: Instant::now(),
-        }
-    }
-
-    pub fn update(&mut self, phase: &str, done: Real, total: Option<Real>, detail: &str) {
-        if !self.enabled
-            || self.last.elapsed().as_secs_f64() < if self.terminal { 0.2 } else { 10.0 }
-        {
-            return;
-        }
-        self.last = Instant::now();
-        let wall = self.started.elapsed().as_secs_f64();
-        let rtf = done / wall.max(1e-9);
-        let (bar, eta) = match total {
-            Some(total) if total > 0.0 => {
-                let fraction = (done / total).clamp(0.0, 1.0);
-                let filled = (fraction * 30.0) as usize;
-                let eta = if rtf > 0.0 { (total - done) / rtf } else { 0.0 };
-                (
-                    format!(
-                        "[{}{}] {:5.1}%",
-                        "#".repeat(filled),
-                        ".".repeat(30 - filled),
-                        100.0 * fraction
-                    ),
-                    format!(" ETA {eta:.0} s"),
-                )
-            }
-            _ => (String::new(), String::new()),
-        };
-        let line =
-            format!("{phase} {bar} t = {done:.3} s, real-time factor {rtf:.4}{eta} {detail}");
-        if self.terminal {
-            eprint!("\r{line}\x1b[K");
-        } else {
-            log::info!("{line}");
-        }
-    }
-
-    pub fn finish(&mut self) {
-        if self.enabled && self.terminal {
-            eprintln!();
-        }
-        self.started = Instant::now();
-    }
-}
+pub use crate::progress::Progress;
 
 /// The shared-memory particle stream of a `simulate` run (`--shm`).
 struct ParticleStream {
@@ -820,8 +760,17 @@ pub fn simulate_with(
     }
     let mut progress = Progress::new(options.progress);
     let max_fill = config.fill.max_settle_time_s;
+    let mut peak_energy: Real = 0.0;
     let mut run = Run::start(config, |t, ke| {
-        progress.update("fill", t, Some(max_fill), &format!("mean KE {ke:.2e} J"))
+        peak_energy = peak_energy.max(ke);
+        let settle = crate::progress::settle_fraction(
+            t,
+            max_fill,
+            ke,
+            peak_energy,
+            config.fill.settle_kinetic_energy_j,
+        );
+        progress.update("fill", t, Some(settle), &format!("mean KE {ke:.2e} J"));
     })?;
     progress.finish();
     log::info!(
@@ -865,7 +814,15 @@ pub fn simulate_with(
                     "{} discharged, {} in silo",
                     telemetry.discharge.cumulative_particles, telemetry.discharge.particles_in_silo
                 );
-                progress.update("discharge", run.silo.discharge_time(), Some(limit), &detail);
+                let t = run.silo.discharge_time();
+                let until_empty = options.duration.is_none() && !config.discharge.recirculate;
+                let done = crate::progress::discharge_fraction(
+                    t,
+                    limit,
+                    until_empty,
+                    run.discharged_fraction(),
+                );
+                progress.update("discharge", t, Some(done), &detail);
                 let (done, jammed) = run.finished();
                 if done && options.duration.is_none() {
                     return Ok(jammed);

@@ -46,9 +46,13 @@ fn physics_json(config: &Config) -> Json {
     json
 }
 
-/// Per-case progress shared between the workers, for the overall log line.
+/// Per-case progress shared between the workers, for the overall log line (or, on a
+/// terminal, the study's progress bar).
 struct Board {
     fraction: Mutex<Vec<Real>>,
+    /// Simulated discharge seconds per case, for the bar's real-time factor.
+    simulated: Mutex<Vec<Real>>,
+    bar: Mutex<crate::progress::Progress>,
     started: Instant,
 }
 
@@ -142,7 +146,14 @@ fn run_case(
         }
         .clamp(0.0, 1.0);
         board.fraction.lock().expect("progress lock")[index] = fraction;
-        if last_log.elapsed().as_secs_f64() >= 15.0 {
+        board.simulated.lock().expect("progress lock")[index] = t;
+        let mut bar = board.bar.lock().expect("progress lock");
+        if bar.shows_bar() {
+            let (overall, _) = board.overall();
+            let simulated: Real = board.simulated.lock().expect("progress lock").iter().sum();
+            let detail = format!("case {} ({}/{total})", case.name, index + 1);
+            bar.update("study", simulated, Some(overall), &detail);
+        } else if last_log.elapsed().as_secs_f64() >= 15.0 {
             last_log = Instant::now();
             let (overall, eta) = board.overall();
             log::info!(
@@ -243,12 +254,28 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         base.solver.threads = 0;
         let started = Instant::now();
         let mut last = Instant::now();
+        let mut bar = crate::progress::Progress::terminal_only();
+        let mut peak_energy: Real = 0.0;
         let silo = Silo::filled(&base, |t, ke| {
-            if last.elapsed().as_secs_f64() >= 15.0 {
+            peak_energy = peak_energy.max(ke);
+            if bar.shows_bar() {
+                let (cap, threshold) = (
+                    base.fill.max_settle_time_s,
+                    base.fill.settle_kinetic_energy_j,
+                );
+                let settle = crate::progress::settle_fraction(t, cap, ke, peak_energy, threshold);
+                bar.update(
+                    "fill",
+                    t,
+                    Some(settle),
+                    &format!("shared fill, mean KE {ke:.2e} J"),
+                );
+            } else if last.elapsed().as_secs_f64() >= 15.0 {
                 last = Instant::now();
                 log::info!("shared fill: settled {t:.2} s, mean kinetic energy {ke:.2e} J");
             }
         })?;
+        bar.finish();
         log::info!(
             "shared fill without insert: {} particles, top {:.3} m ({:.0} s)",
             silo.initial_count,
@@ -258,6 +285,8 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
     }
     let board = Board {
         fraction: Mutex::new(vec![0.0; cases.len()]),
+        simulated: Mutex::new(vec![0.0; cases.len()]),
+        bar: Mutex::new(crate::progress::Progress::terminal_only()),
         started: Instant::now(),
     };
     let next = AtomicUsize::new(0);
@@ -277,6 +306,7 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
             });
         }
     });
+    board.bar.lock().expect("progress lock").finish();
     if let Some(e) = errors.into_inner().expect("error lock").into_iter().next() {
         return Err(e);
     }
