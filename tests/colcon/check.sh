@@ -106,12 +106,12 @@ print(get_package_prefix("silo_dem") + "/lib/silo_dem/silo-dem")')" &&
 check "lib/silo_dem/silo-dem found as ros2 run finds it, and runs (silo-dem config)" run_exe
 installed_files() {
     local f
-    for f in silo_dem.launch.py silo_dem.launch.xml params.yaml; do
+    for f in silo_dem.launch.py silo_dem.launch.xml params.yaml foxglove/silo_dem.json; do
         cmp "$repo/launch_config/$f" "$prefix/share/silo_dem/$f" || return 1
     done
     diff -r "$repo/launch_config/paper_cases" "$prefix/share/silo_dem/paper_cases"
 }
-check "share/silo_dem has the launch files, params.yaml and paper_cases/" installed_files
+check "share/silo_dem has the launch files, params.yaml, foxglove/silo_dem.json and paper_cases/" installed_files
 check "build/ install/ log/ in the repository root are ignored by git" \
     sh -c "! git -C '$repo' rev-parse --git-dir >/dev/null 2>&1 ||
            for d in build install log; do git -C '$repo' check-ignore -q \$d/x || exit 1; done"
