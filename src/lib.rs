@@ -9,6 +9,7 @@ pub mod bench;
 pub mod config;
 pub mod contact;
 pub mod error;
+pub mod experiment;
 pub mod flag_values;
 pub mod integrator;
 pub mod interrupt;

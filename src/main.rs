@@ -44,6 +44,8 @@ enum Command {
     Bench(cli::bench::BenchArgs),
     /// Reproduce a study: `study paper` runs the paper's section 3 (7 cases) and writes REPORT.md.
     Study(cli::study::StudyArgs),
+    /// One recirculating run that visits a plan's insert settings and measures each one.
+    Experiment(cli::experiment::ExperimentArgs),
     /// Print the resolved configuration, or every key with its range.
     Config(cli::config::ConfigCommandArgs),
     /// Run as a ROS 2 node: topics, live parameters and co-simulation services, until
@@ -65,6 +67,7 @@ fn main() -> Result<()> {
         Command::Bench(args) => cli::bench::run(args),
         Command::Study(args) => cli::study::run(args),
         Command::Config(args) => cli::config::run(args),
+        Command::Experiment(args) => cli::experiment::run(args),
         #[cfg(feature = "ros")]
         Command::Node(args) => cli::node::run(args),
     }

@@ -633,7 +633,8 @@ impl Run {
         Ok(())
     }
 
-    fn write_csv(&self, path: &Path) -> Result<(), SimulateError> {
+    /// `timeseries.csv`: one row per output interval.
+    pub fn write_csv(&self, path: &Path) -> Result<(), SimulateError> {
         let segments = self.rows.first().map_or(0, |r| r.left_pressure_pa.len());
         let mut text = String::from("time_s,discharged_particles,discharged_mass_kg,particles_per_s,mass_kg_per_s,particles_in_silo,insert_force_z_n,insert_vertex_angle_deg,insert_height_m");
         for side in ["left", "right"] {

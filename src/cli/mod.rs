@@ -9,6 +9,7 @@ use silo_dem::flag_values::positive_seconds;
 
 pub mod bench;
 pub mod config;
+pub mod experiment;
 #[cfg(feature = "ros")]
 pub mod node;
 pub mod recording;

@@ -1,6 +1,8 @@
 //! Measurements read from the silo between steps: wall pressure per segment, discharge rate,
 //! velocity field and the low-speed zone. They never reach into the solver's internals.
 
+pub mod batch_means;
+
 use serde::Serialize;
 
 use crate::config::SiloGeometry;

@@ -8,6 +8,7 @@ use serde_json::Value as Json;
 
 use crate::config::Config;
 use crate::math::Real;
+use crate::measure::batch_means::standard_error;
 use crate::report::output::ParticleFrame;
 
 use super::{io_error, StudyError};
@@ -265,11 +266,6 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
     }
     let blocks = 4;
     let size = rows.len() / blocks;
-    let se = |values: &[Real]| {
-        let m = values.iter().sum::<Real>() / values.len() as Real;
-        let var = values.iter().map(|v| (v - m).powi(2)).sum::<Real>() / (values.len() - 1) as Real;
-        (var / values.len() as Real).sqrt()
-    };
     let mut rates = Vec::new();
     let mut pressures = Vec::new();
     for b in 0..blocks {
@@ -289,8 +285,10 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
         pressures.push(p);
     }
     (
-        (rates.len() == blocks).then(|| se(&rates)),
-        Some(se(&pressures)),
+        (rates.len() == blocks)
+            .then(|| standard_error(&rates))
+            .flatten(),
+        standard_error(&pressures),
     )
 }
 
