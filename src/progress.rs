@@ -245,7 +245,7 @@ fn new_bar(phase: &str, bounded: bool) -> ProgressBar {
         ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
     };
     let template = if bounded {
-        "{prefix:>9} [{bar:30}] {percent:>3}% {wide_msg}"
+        "{prefix:>9} [{bar:20}] {percent:>3}% {wide_msg}"
     } else {
         "{prefix:>9} {spinner} {wide_msg}"
     };
