@@ -346,6 +346,13 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_example_plan_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_config/experiment_plan.yaml");
+        let p = Plan::from_file(&path).unwrap();
+        assert_eq!(p.steps.len(), 12);
+    }
+
+    #[test]
     fn serpentine_order_moves_one_index_at_a_time() {
         let order = serpentine(&[2, 3]);
         assert_eq!(
