@@ -182,3 +182,53 @@ fn a_bad_plan_is_refused_before_the_fill_naming_the_step_and_the_key() {
         assert!(!out.exists(), "nothing may run or be written: {body}");
     }
 }
+
+/// SIGINT after the first step is measured: exit 130, outputs with the full steps only.
+#[cfg(all(feature = "record", unix))]
+#[test]
+fn sigint_mid_sweep_writes_the_steps_measured_and_exits_130() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = scratch("experiment_sigint");
+    let plan = write_plan(
+        &dir,
+        "steps:
+  - set: {insert.height_above_orifice_m: 0.045}
+  - set: {insert.height_above_orifice_m: 0.03}
+  - set: {insert.height_above_orifice_m: 0.045}
+",
+    );
+    let out = dir.join("out");
+    let mut child = Command::new(BIN)
+        .arg("experiment")
+        .arg(&plan)
+        .arg("--out")
+        .arg(&out)
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    // The log line of a measured step: "step 0: R ± SE particles/s over ...".
+    let measured = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .any(|line| line.contains("step 0: ") && line.contains("particles/s over"));
+    assert!(measured, "step 0 never reported");
+    let status = Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // Keep the pipe drained until the exit.
+    let drain = std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>());
+    let exit = child.wait().unwrap();
+    let rest = drain.join().unwrap().join("\n");
+    assert_eq!(exit.code(), Some(130), "{rest}");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("experiment.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["interrupted"], true);
+    assert_eq!(json["steps"].as_array().unwrap().len(), 1, "{json}");
+}
