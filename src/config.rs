@@ -12,8 +12,10 @@ pub use crate::silo_geometry::Apex;
 mod live_schedule;
 mod pair_law;
 mod silo_geometry;
+mod value_check;
 
 pub use live_schedule::LiveSchedule;
+pub use value_check::{MAX_CONFIG_BYTES, MAX_LIST_LEN};
 
 /// Planar slab (as LAMMPS `enforce2d`) or a cylindrical silo with a conical hopper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -437,6 +439,12 @@ impl ParameterValue {
         if ty == ParameterType::String && yaml.is_null() {
             return Ok(ParameterValue::String(String::new()));
         }
+        value_check::walk(key.to_string(), &yaml)?;
+        if let Some(x) = yaml.as_f64().filter(|x| !x.is_finite()) {
+            if ty == ParameterType::Double {
+                return Ok(ParameterValue::Double(x));
+            }
+        }
         let json = serde_json::to_value(yaml).map_err(|e| ConfigError::Parse {
             what: key.to_string(),
             message: e.to_string(),
@@ -471,7 +479,11 @@ impl ParameterValue {
 
 impl std::fmt::Display for ParameterValue {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.to_json())
+        match self {
+            // JSON has no NaN or infinity: it would print null.
+            ParameterValue::Double(d) if !d.is_finite() => write!(f, "{d}"),
+            _ => write!(f, "{}", self.to_json()),
+        }
     }
 }
 
@@ -968,29 +980,51 @@ impl Config {
 
     /// Parses YAML onto the defaults; a partial file sets only the keys it names.
     pub fn from_yaml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let yaml: serde_yaml::Value =
-            serde_yaml::from_str(text).map_err(|e| ConfigError::Parse {
-                what: origin.to_string(),
-                message: e.to_string(),
-            })?;
         let mut config = Self::default();
-        if !yaml.is_null() {
-            let json = serde_json::to_value(yaml).map_err(|e| ConfigError::Parse {
-                what: origin.to_string(),
-                message: e.to_string(),
-            })?;
-            config.merge_json(&json)?;
-        }
+        config.merge_yaml_str(text, origin)?;
         config.validate()?;
         Ok(config)
     }
 
+    /// Sets the keys a YAML document names (the size, non-finite numbers and list lengths are
+    /// checked before the document is converted), without validating the whole.
+    pub fn merge_yaml_str(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
+        if text.len() as u64 > MAX_CONFIG_BYTES {
+            return Err(ConfigError::OutOfRange {
+                key: origin.to_string(),
+                value: format!("{} bytes", text.len()),
+                range: format!("a configuration file of at most {MAX_CONFIG_BYTES} bytes"),
+            });
+        }
+        let parse = |message: String| ConfigError::Parse {
+            what: origin.to_string(),
+            message,
+        };
+        let yaml: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        if yaml.is_null() {
+            return Ok(());
+        }
+        value_check::check_yaml(&yaml)?;
+        let json = serde_json::to_value(yaml).map_err(|e| parse(e.to_string()))?;
+        self.merge_json(&json)
+    }
+
     pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let mut config = Self::default();
+        config.merge_yaml_file(path)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// [`Config::merge_yaml_str`] of a file, refused by size before it is read.
+    pub fn merge_yaml_file(&mut self, path: &std::path::Path) -> Result<(), ConfigError> {
+        value_check::check_file_size(path)?;
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
-        Self::from_yaml_str(&text, &path.display().to_string())
+        self.merge_yaml_str(&text, &path.display().to_string())
     }
 
     pub fn to_yaml(&self) -> String {
@@ -1005,17 +1039,25 @@ impl Config {
     pub fn merge_json(&mut self, overlay: &Json) -> Result<(), ConfigError> {
         let mut leaves = Vec::new();
         flatten("", overlay, &mut leaves);
+        let mut changes = Vec::with_capacity(leaves.len());
         for (key, value) in leaves {
-            let info = Self::parameter_info(&key)
-                .ok_or_else(|| ConfigError::UnknownKey { key: key.clone() })?;
+            let Some(info) = Self::parameter_info(&key) else {
+                return Err(value_check::section_given_a_value(&key, &value)
+                    .unwrap_or(ConfigError::UnknownKey { key }));
+            };
             let value = ParameterValue::from_json(&key, info.parameter_type, &value)?;
-            self.set_unchecked(&key, &value)?;
+            changes.push((key, value));
         }
-        Ok(())
+        self.set_many_unchecked(&changes)
     }
 
     /// Every key with its type, description, range and liveness.
     pub fn parameter_table() -> Vec<ParameterInfo> {
+        parameter_index().0.clone()
+    }
+
+    /// Built once: the table is the same for every configuration.
+    fn build_parameter_table() -> Vec<ParameterInfo> {
         let defaults = Self::default().to_json();
         let mut leaves = Vec::new();
         flatten("", &defaults, &mut leaves);
@@ -1036,78 +1078,71 @@ impl Config {
     }
 
     pub fn parameter_info(key: &str) -> Option<ParameterInfo> {
-        Self::parameter_table().into_iter().find(|p| p.key == key)
+        let (table, index) = parameter_index();
+        index.get(key).map(|&i| table[i].clone())
+    }
+
+    /// Whether `prefix` is a section: some key starts with `prefix.`.
+    fn parameter_index_has_prefix(prefix: &str) -> bool {
+        let dotted = format!("{prefix}.");
+        parameter_index()
+            .0
+            .iter()
+            .any(|p| p.key.starts_with(&dotted))
     }
 
     /// The current value of a dotted key.
     pub fn get_parameter(&self, key: &str) -> Option<ParameterValue> {
-        let info = Self::parameter_info(key)?;
+        self.get_parameters(&[key]).pop().flatten()
+    }
+
+    /// The current values of many keys (`None` for an unknown one), from one serialisation.
+    pub fn get_parameters(&self, keys: &[&str]) -> Vec<Option<ParameterValue>> {
         let json = self.to_json();
-        ParameterValue::from_json(key, info.parameter_type, lookup(&json, key)?).ok()
+        keys.iter()
+            .map(|key| {
+                let info = Self::parameter_info(key)?;
+                ParameterValue::from_json(key, info.parameter_type, lookup(&json, key)?).ok()
+            })
+            .collect()
     }
 
     /// All keys and values, in table order.
     pub fn parameters(&self) -> Vec<(String, ParameterValue)> {
-        Self::parameter_table()
-            .into_iter()
-            .filter_map(|info| self.get_parameter(&info.key).map(|v| (info.key, v)))
+        let table = &parameter_index().0;
+        let keys: Vec<&str> = table.iter().map(|p| p.key.as_str()).collect();
+        keys.iter()
+            .zip(self.get_parameters(&keys))
+            .filter_map(|(k, v)| v.map(|v| (k.to_string(), v)))
             .collect()
     }
 
     fn set_unchecked(&mut self, key: &str, value: &ParameterValue) -> Result<(), ConfigError> {
-        let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey {
-            key: key.to_string(),
-        })?;
-        // An integer where a double is expected is accepted (ROS users write `-p x:=1`).
-        let value = match (info.parameter_type, value) {
-            (ParameterType::Double, ParameterValue::Integer(i)) => {
-                ParameterValue::Double(*i as f64)
-            }
-            _ => value.clone(),
-        };
-        if value.parameter_type() != info.parameter_type {
-            return Err(ConfigError::WrongType {
-                key: key.to_string(),
-                expected: info.parameter_type.name(),
-                got: format!("{} {}", value.parameter_type().name(), value),
-            });
-        }
-        if let (
-            Some((min, max)),
-            ParameterValue::Integer(_) | ParameterValue::Double(_) | ParameterValue::DoubleArray(_),
-        ) = (info.range, &value)
-        {
-            let numbers = match &value {
-                ParameterValue::Integer(i) => vec![*i as f64],
-                ParameterValue::Double(d) => vec![*d],
-                ParameterValue::DoubleArray(v) => v.clone(),
-                _ => vec![],
-            };
-            for x in numbers {
-                if !(x >= min && x <= max) {
-                    return Err(ConfigError::OutOfRange {
-                        key: key.to_string(),
-                        value: x.to_string(),
-                        range: format_range(min, max),
-                    });
-                }
-            }
-        }
-        if let ParameterValue::String(s) = &value {
-            if !info.choices.is_empty() && !info.choices.contains(&s.as_str()) {
-                return Err(ConfigError::OutOfRange {
-                    key: key.to_string(),
-                    value: s.clone(),
-                    range: format!("one of {}", info.choices.join(", ")),
-                });
-            }
-        }
+        self.set_many_unchecked(&[(key.to_string(), value.clone())])
+    }
+
+    /// Every change checked against its key, then one serialisation round trip for the lot
+    /// (not one per key: a change set costs time linear in its size).
+    fn set_many_unchecked(
+        &mut self,
+        changes: &[(String, ParameterValue)],
+    ) -> Result<(), ConfigError> {
         let mut json = self.to_json();
-        *lookup_mut(&mut json, key).ok_or_else(|| ConfigError::UnknownKey {
-            key: key.to_string(),
-        })? = value.to_json();
+        for (key, value) in changes {
+            let info = Self::parameter_info(key).ok_or_else(|| ConfigError::UnknownKey {
+                key: key.to_string(),
+            })?;
+            let value = value_check::check_value(&info, value)?;
+            *lookup_mut(&mut json, key).ok_or_else(|| ConfigError::UnknownKey {
+                key: key.to_string(),
+            })? = value.to_json();
+        }
         *self = serde_json::from_value(json).map_err(|e| ConfigError::Parse {
-            what: key.to_string(),
+            what: changes
+                .iter()
+                .map(|(k, _)| k.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
             message: e.to_string(),
         })?;
         Ok(())
@@ -1125,9 +1160,7 @@ impl Config {
         changes: &[(String, ParameterValue)],
     ) -> Result<(), ConfigError> {
         let mut candidate = self.clone();
-        for (key, value) in changes {
-            candidate.set_unchecked(key, value)?;
-        }
+        candidate.set_many_unchecked(changes)?;
         candidate.validate()?;
         *self = candidate;
         Ok(())
@@ -1159,9 +1192,10 @@ impl Config {
 
     /// Ranges of every key, then the cross-key checks (geometry, time step is checked by the world).
     pub fn validate(&self) -> Result<(), ConfigError> {
+        // One pass over the stored values (no copy of the configuration per key).
         for (key, value) in self.parameters() {
-            let mut scratch = self.clone();
-            scratch.set_unchecked(&key, &value)?;
+            let info = Self::parameter_info(&key).ok_or(ConfigError::UnknownKey { key })?;
+            value_check::check_value(&info, &value)?;
         }
         if self.particles.diameters_m.is_empty() {
             return Err(ConfigError::OutOfRange {
@@ -1202,6 +1236,23 @@ impl Config {
             self.max_diameter_m()
         }
     }
+}
+
+/// The parameter table and its index by key, built on first use.
+fn parameter_index() -> &'static (Vec<ParameterInfo>, std::collections::HashMap<String, usize>) {
+    static INDEX: std::sync::OnceLock<(
+        Vec<ParameterInfo>,
+        std::collections::HashMap<String, usize>,
+    )> = std::sync::OnceLock::new();
+    INDEX.get_or_init(|| {
+        let table = Config::build_parameter_table();
+        let index = table
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p.key.clone(), i))
+            .collect();
+        (table, index)
+    })
 }
 
 fn format_range(min: f64, max: f64) -> String {

@@ -7,7 +7,7 @@ use thiserror::Error;
 pub enum ConfigError {
     #[error("unknown configuration key '{key}'")]
     UnknownKey { key: String },
-    #[error("'{key}' must be a {expected}, got {got}")]
+    #[error("'{key}' must be {} {expected}, got {got}", article(expected))]
     WrongType {
         key: String,
         expected: &'static str,
@@ -30,6 +30,15 @@ pub enum ConfigError {
     /// A command-line entry (`--set-at TIME:KEY=VALUE`) refused, and why.
     #[error("{what}: {reason}")]
     Entry { what: String, reason: String },
+}
+
+/// "a" or "an" before a type name ("an integer", "a double").
+fn article(word: &str) -> &'static str {
+    if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    }
 }
 
 /// A world that cannot be built as set up (the physics core's own checks: it knows nothing

@@ -23,7 +23,7 @@ fn unknown_keys_wrong_types_and_ranges_are_named() {
     refuse("insert.enabled=maybe", &["'insert.enabled' must be a bool"]);
     refuse(
         "particles.count=12.5",
-        &["'particles.count' must be a integer"],
+        &["'particles.count' must be an integer"],
     );
     refuse(
         "silo.hopper_angle_deg=95",

@@ -70,6 +70,8 @@ pub struct NodeArgs {
     pub record_bag: Option<PathBuf>,
     /// What followed `--ros-args` (up to an optional `--`).
     pub ros_args: Vec<String>,
+    /// `--allow-duplicate-name`: skip the graph check for another node of this name.
+    pub allow_duplicate_name: bool,
 }
 
 /// How a node run ended.
@@ -88,20 +90,7 @@ pub fn node_config(args: &NodeArgs) -> Result<Config, NodeRunError> {
     let mut config = Config::paper();
     config.discharge.recirculate = true;
     if let Some(path) = &args.config {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        let parse = |message: String| ConfigError::Parse {
-            what: path.display().to_string(),
-            message,
-        };
-        let yaml: serde_yaml::Value =
-            serde_yaml::from_str(&text).map_err(|e| parse(e.to_string()))?;
-        if !yaml.is_null() {
-            let json = serde_json::to_value(yaml).map_err(|e| parse(e.to_string()))?;
-            config.merge_json(&json)?;
-        }
+        config.merge_yaml_file(path)?;
     }
     for assignment in &args.set {
         config
@@ -278,6 +267,7 @@ pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
     let node_parameters = ros.apply(&mut config)?;
     let mut options = RosNodeOptions::from_ros_args(&ros, &node_parameters);
     options.service_mapping = args.service_mapping;
+    options.allow_duplicate_name = args.allow_duplicate_name;
     options.lifecycle = config.lifecycle;
     options.qos_overrides = ros
         .parameter_overrides()?

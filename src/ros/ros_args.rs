@@ -385,6 +385,13 @@ pub fn parse_params_file(
         path: origin.to_string(),
         message,
     };
+    if text.len() as u64 > crate::config::MAX_CONFIG_BYTES {
+        return Err(err(format!(
+            "{} bytes: a params file takes at most {} bytes",
+            text.len(),
+            crate::config::MAX_CONFIG_BYTES
+        )));
+    }
     let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
     let top = match doc {
         serde_yaml::Value::Null => return Ok(Vec::new()),
