@@ -12,6 +12,7 @@ pub mod error;
 pub mod flag_values;
 pub mod integrator;
 pub mod interrupt;
+pub mod log_noise;
 pub mod materials;
 pub mod math;
 pub mod measure;

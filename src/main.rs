@@ -53,10 +53,7 @@ enum Command {
 }
 
 fn main() -> Result<()> {
-    env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("info,rustdds=warn,ros2_client=warn"),
-    )
-    .init();
+    silo_dem::log_noise::init("info,rustdds=warn,ros2_client=warn");
     let cli = Cli::parse();
     match cli.command {
         Command::Simulate(args) => cli::simulate::run(args),
