@@ -30,6 +30,10 @@ pub struct NodeCommandArgs {
     /// -p KEY:=VALUE, --params-file FILE.
     #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_terminator = "--", value_name = "ARGS")]
     pub ros_args: Option<Vec<String>>,
+    /// Start even if another node of the same fully qualified name is on the ROS graph
+    /// (by default the node reads the graph for 2 s at start and refuses).
+    #[arg(long = "allow-duplicate-name")]
+    pub allow_duplicate_name: bool,
 }
 
 pub fn run(args: NodeCommandArgs) -> Result<()> {
@@ -41,6 +45,7 @@ pub fn run(args: NodeCommandArgs) -> Result<()> {
         record,
         record_bag,
         ros_args,
+        allow_duplicate_name,
     } = args;
     let args = silo_dem::ros::app::NodeArgs {
         config: config.config,
@@ -51,6 +56,7 @@ pub fn run(args: NodeCommandArgs) -> Result<()> {
         record,
         record_bag,
         ros_args: ros_args.unwrap_or_default(),
+        allow_duplicate_name,
     };
     let summary = silo_dem::ros::app::run_node(&args)?;
     log::info!("node stopped by {}", summary.stopped_by);

@@ -73,6 +73,7 @@
 
 pub mod app;
 pub mod diagnostics;
+pub mod duplicate_name;
 pub mod interfaces;
 pub mod lifecycle;
 pub mod managed_solver;

@@ -55,6 +55,8 @@ pub enum RosNodeError {
     ServiceMapping(String),
     #[error(transparent)]
     QosOverride(#[from] QosOverrideError),
+    #[error("another node named {name} is already on the ROS graph: two nodes under one name both answer its parameter services and interleave /clock. Give this one another name, e.g. --ros-args -r __node:={node}_2 (or another namespace, -r __ns:=/NS), or pass --allow-duplicate-name to start anyway")]
+    DuplicateName { name: String, node: String },
 }
 
 fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> RosNodeError {
@@ -111,6 +113,8 @@ pub struct RosNodeOptions {
     pub lifecycle: bool,
     /// `qos_overrides.*` entries from `-p` and params files, in precedence order.
     pub qos_overrides: Vec<ParameterOverride>,
+    /// `--allow-duplicate-name`: start even if the name is on the graph already.
+    pub allow_duplicate_name: bool,
 }
 
 /// The publishers that take QoS overrides (unresolved names) and their QoS without any.
@@ -134,6 +138,7 @@ impl Default for RosNodeOptions {
             domain_id: None,
             lifecycle: false,
             qos_overrides: Vec::new(),
+            allow_duplicate_name: false,
         }
     }
 }
@@ -528,6 +533,13 @@ impl Entities {
         let publisher_qos = o.publisher_qos()?;
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .map_err(create_err("DDS participant"))?;
+        if !o.allow_duplicate_name {
+            super::duplicate_name::refuse_if_taken(
+                &context,
+                &o.fully_qualified_name(),
+                super::duplicate_name::GRAPH_LOOK,
+            )?;
+        }
         let node_name =
             NodeName::new(&o.namespace, &o.node_name).map_err(|e| RosNodeError::Name {
                 name: o.fully_qualified_name(),
@@ -867,6 +879,18 @@ impl Core {
                 }
             }
         }
+    }
+
+    /// A set request refused as a whole: `n` results with the reason, logged once.
+    fn refuse_request(&self, n: usize, reason: String) -> Vec<SetParametersResult> {
+        info!("parameter request refused: {reason}");
+        vec![
+            SetParametersResult {
+                successful: false,
+                reason,
+            };
+            n
+        ]
     }
 
     fn try_apply(&mut self, params: &[msg::Parameter]) -> Result<(), String> {
@@ -1307,15 +1331,22 @@ async fn serve(
             },
             r = set.select_next_some() => match r {
                 Ok((id, req)) => {
-                    // Each parameter on its own, in order, as rclcpp's set_parameters.
-                    let results = req.parameters.iter().map(|p| core.apply_parameters(std::slice::from_ref(p))).collect();
+                    // Each parameter on its own, in order, as rclcpp's set_parameters; an
+                    // oversized or repeating request is refused whole, every entry with the reason.
+                    let results = match core.store.check_request(&req.parameters) {
+                        Ok(()) => req.parameters.iter().map(|p| core.apply_parameters(std::slice::from_ref(p))).collect(),
+                        Err(reason) => core.refuse_request(req.parameters.len(), reason),
+                    };
                     reply(&s.set, "set_parameters", id, SetParametersResponse { results });
                 }
                 Err(e) => warn!("set_parameters: bad request: {e:?}"),
             },
             r = set_atomically.select_next_some() => match r {
                 Ok((id, req)) => {
-                    let result = core.apply_parameters(&req.parameters);
+                    let result = match core.store.check_request(&req.parameters) {
+                        Ok(()) => core.apply_parameters(&req.parameters),
+                        Err(reason) => core.refuse_request(1, reason).remove(0),
+                    };
                     reply(&s.set_atomically, "set_parameters_atomically", id, SetParametersAtomicallyResponse { result });
                 }
                 Err(e) => warn!("set_parameters_atomically: bad request: {e:?}"),

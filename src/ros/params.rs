@@ -13,6 +13,7 @@ use crate::ros::interfaces::{
 };
 use crate::ros::qos_overrides::QosParameter;
 use crate::ros::ros_args::USE_SIM_TIME;
+use std::collections::HashMap;
 
 /// One accepted change set, not yet committed: the node first hands the solver its commands,
 /// and commits only when that succeeded.
@@ -41,6 +42,9 @@ pub struct ParameterStore {
     table: Vec<ParameterInfo>,
     /// The read-only `qos_overrides.*` parameters, after the configuration keys.
     qos: Vec<QosParameter>,
+    /// Name → position in `table` (`Ok`) or in `qos` (`Err`): every lookup is O(1), so a
+    /// request costs time linear in its size.
+    index: HashMap<String, Result<usize, usize>>,
 }
 
 fn use_sim_time_info() -> ParameterInfo {
@@ -114,22 +118,70 @@ impl ParameterStore {
     pub fn new(config: Config, use_sim_time: bool) -> Self {
         let mut table = Config::parameter_table();
         table.push(use_sim_time_info());
-        ParameterStore {
+        let mut store = ParameterStore {
             config,
             use_sim_time,
             table,
             qos: Vec::new(),
-        }
+            index: HashMap::new(),
+        };
+        store.reindex();
+        store
     }
 
     /// Declares the writers' QoS override parameters (read-only, as rclcpp's).
     pub fn with_qos_parameters(mut self, qos: Vec<QosParameter>) -> Self {
         self.qos = qos;
+        self.reindex();
         self
     }
 
+    fn reindex(&mut self) {
+        let table = self
+            .table
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p.key.clone(), Ok(i)));
+        let qos = self
+            .qos
+            .iter()
+            .enumerate()
+            .map(|(i, q)| (q.name.clone(), Err(i)));
+        self.index = table.chain(qos).collect();
+    }
+
+    /// How many parameters are declared.
+    pub fn declared(&self) -> usize {
+        self.table.len() + self.qos.len()
+    }
+
+    /// The checks on a set request as a whole, before any entry is looked at: no more entries
+    /// than declared parameters, no name twice. O(entries).
+    pub fn check_request(&self, params: &[msg::Parameter]) -> Result<(), String> {
+        if params.len() > self.declared() {
+            return Err(format!(
+                "request refused: {} entries, more than the {} declared parameters",
+                params.len(),
+                self.declared()
+            ));
+        }
+        let mut seen: HashMap<&str, usize> = HashMap::with_capacity(params.len());
+        for (i, p) in params.iter().enumerate() {
+            if let Some(first) = seen.insert(p.name.as_str(), i) {
+                return Err(format!(
+                    "request refused: parameter '{}' is named twice (entries {first} and {i})",
+                    p.name
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn qos_parameter(&self, name: &str) -> Option<&QosParameter> {
-        self.qos.iter().find(|q| q.name == name)
+        match self.index.get(name) {
+            Some(Err(i)) => self.qos.get(*i),
+            _ => None,
+        }
     }
 
     pub fn config(&self) -> &Config {
@@ -145,7 +197,10 @@ impl ParameterStore {
     }
 
     fn info(&self, name: &str) -> Option<&ParameterInfo> {
-        self.table.iter().find(|p| p.key == name)
+        match self.index.get(name) {
+            Some(Ok(i)) => self.table.get(*i),
+            _ => None,
+        }
     }
 
     /// Every parameter name, in table order.
@@ -166,22 +221,40 @@ impl ParameterStore {
         }
     }
 
+    /// Many values from one read of the configuration (`None` for an unknown name).
+    fn get_values(&self, names: &[&str]) -> Vec<Option<ParameterValue>> {
+        let config_keys: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| *n != USE_SIM_TIME && self.qos_parameter(n).is_none())
+            .collect();
+        let mut from_config = self.config.get_parameters(&config_keys).into_iter();
+        names
+            .iter()
+            .map(|n| match self.qos_parameter(n) {
+                Some(q) => Some(q.value.clone()),
+                None if *n == USE_SIM_TIME => Some(ParameterValue::Bool(self.use_sim_time)),
+                None => from_config.next().flatten(),
+            })
+            .collect()
+    }
+
     /// All current values, for the start-up `/parameter_events` (`new_parameters`).
     pub fn all(&self) -> Vec<(String, ParameterValue)> {
-        self.names()
-            .filter_map(|name| self.get(name).map(|v| (name.to_string(), v)))
+        let names: Vec<&str> = self.names().collect();
+        names
+            .iter()
+            .zip(self.get_values(&names))
+            .filter_map(|(n, v)| v.map(|v| (n.to_string(), v)))
             .collect()
     }
 
     /// GetParameters: one value per name, NOT_SET for unknown names (index-aligned, as rclpy).
     pub fn get_many(&self, names: &[String]) -> Vec<msg::ParameterValue> {
-        names
-            .iter()
-            .map(|n| {
-                self.get(n)
-                    .map(|v| msg::ParameterValue::from(&v))
-                    .unwrap_or_default()
-            })
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        self.get_values(&names)
+            .into_iter()
+            .map(|v| v.map(|v| msg::ParameterValue::from(&v)).unwrap_or_default())
             .collect()
     }
 
@@ -330,15 +403,18 @@ impl ParameterStore {
             .set_parameters(&config_changes)
             .map_err(|e| e.to_string())?;
         // Report what is stored (an integer given for a double is a double from now on).
+        let keys: Vec<&str> = changes.iter().map(|(k, _)| k.as_str()).collect();
+        let stored = config.get_parameters(&keys);
         let changes = changes
-            .into_iter()
-            .map(|(k, v)| {
+            .iter()
+            .zip(stored)
+            .map(|((k, v), stored)| {
                 let stored = if k == USE_SIM_TIME {
-                    v
+                    v.clone()
                 } else {
-                    config.get_parameter(&k).unwrap_or(v)
+                    stored.unwrap_or_else(|| v.clone())
                 };
-                (k, stored)
+                (k.clone(), stored)
             })
             .collect();
         Ok(Prepared {
@@ -470,6 +546,42 @@ mod tests {
             .unwrap_err();
         assert!(e.contains("insert.base_radius_m"), "{e}");
         assert_eq!(s.config().insert.vertex_angle_deg, 60.0);
+    }
+
+    #[test]
+    fn oversized_and_repeated_requests_are_refused_whole_and_fast() {
+        let s = store();
+        let many: Vec<_> = (0..10_000)
+            .map(|i| p(&format!("no.such_{i}"), ParameterValue::Double(1.0)))
+            .collect();
+        let t = std::time::Instant::now();
+        let e = s.check_request(&many).unwrap_err();
+        assert!(
+            e.contains("10000 entries") && e.contains(&format!("{} declared", s.declared())),
+            "{e}"
+        );
+        let twice = [
+            p("insert.vertex_angle_deg", ParameterValue::Double(30.0)),
+            p("publish_rate_hz", ParameterValue::Double(30.0)),
+            p("insert.vertex_angle_deg", ParameterValue::Double(40.0)),
+        ];
+        let e = s.check_request(&twice).unwrap_err();
+        assert!(
+            e.contains("'insert.vertex_angle_deg' is named twice (entries 0 and 2)"),
+            "{e}"
+        );
+        // Every declared parameter once: accepted by the request check, and each entry
+        // answered (most refused as read-only) without a full-configuration round trip each.
+        let all: Vec<_> = s.all().into_iter().map(|(k, v)| p(&k, v)).collect();
+        assert_eq!(all.len(), s.declared());
+        s.check_request(&all).unwrap();
+        for one in &all {
+            let _ = s.prepare(std::slice::from_ref(one));
+        }
+        let names: Vec<String> = (0..10_000).map(|i| format!("k{i}")).collect();
+        assert_eq!(s.get_many(&names).len(), 10_000);
+        // Generous: the quadratic path took seconds for a thousand entries.
+        assert!(t.elapsed().as_secs_f64() < 2.0, "{:?}", t.elapsed());
     }
 
     #[test]
