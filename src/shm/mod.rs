@@ -61,6 +61,14 @@ pub fn particles_service_name(node_name: &str) -> String {
     format!("silo_dem/{node_name}/particles")
 }
 
+/// The node name in a [`particles_service_name`] (the whole name if it is not one).
+pub fn node_of_service(service: &str) -> &str {
+    service
+        .strip_prefix("silo_dem/")
+        .and_then(|s| s.strip_suffix("/particles"))
+        .unwrap_or(service)
+}
+
 /// Event service that is notified once per frame of `particles_service`.
 pub fn ready_service_name(particles_service: &str) -> String {
     format!("{particles_service}_ready")
@@ -80,6 +88,9 @@ pub enum ShmError {
     ServiceNotFound(String),
     #[error("cannot create port on {service:?}: {detail}")]
     Port { service: String, detail: String },
+    /// iceoryx2's `ExceedsMaxSupportedPublishers`: the service is one node name's.
+    #[error("shared-memory service {service:?} already has its publisher: another node named '{node}' publishes particles on this machine (ExceedsMaxSupportedPublishers); give this one another name with --ros-args -r __node:=NAME, or set shm.enabled:=false")]
+    ServiceTaken { service: String, node: String },
     #[error("cannot loan a sample of {count} particles: {detail}")]
     Loan { count: usize, detail: String },
     #[error("cannot send sample: {0}")]

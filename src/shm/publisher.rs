@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
 
 use super::state::{FrameHeader, ParticleState, SELECTION_ACTIVE, SELECTION_ALL};
@@ -160,9 +160,15 @@ impl ParticlePublisher {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| ShmError::Port {
-                service: service_name_str.to_string(),
-                detail: format!("{e:?}"),
+            .map_err(|e| match e {
+                PublisherCreateError::ExceedsMaxSupportedPublishers => ShmError::ServiceTaken {
+                    service: service_name_str.to_string(),
+                    node: super::node_of_service(service_name_str).to_string(),
+                },
+                e => ShmError::Port {
+                    service: service_name_str.to_string(),
+                    detail: format!("{e:?}"),
+                },
             })?;
 
         let event = node
@@ -401,5 +407,27 @@ fn check_consistent(p: &ParticleSet) -> Result<(), ShmError> {
             "{name} has {len} entries, position has {n}"
         ))),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_publisher_on_a_node_name_names_the_node() {
+        let node = format!("dup_test_{}", std::process::id());
+        let service = super::super::particles_service_name(&node);
+        let _first = ParticlePublisher::new(&service, 8).expect("first publisher");
+        let Err(e) = ParticlePublisher::new(&service, 8) else {
+            panic!("a second publisher on {service} was allowed");
+        };
+        let text = e.to_string();
+        assert!(
+            text.contains(&format!("another node named '{node}'"))
+                && text.contains("ExceedsMaxSupportedPublishers")
+                && text.contains("-r __node:="),
+            "{text}"
+        );
     }
 }
