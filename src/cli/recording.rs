@@ -46,10 +46,10 @@ mod enabled {
         {
             let messages: u64 = s.messages.iter().map(|m| m.1).sum();
             println!(
-                "recorded {messages} messages in {} chunks, {} bytes ({:.0} bytes per simulated second), into {} ({} dropped)",
+                "recorded {messages} messages in {} chunks, {} bytes ({}), into {} ({} dropped)",
                 s.chunks,
                 s.bytes,
-                s.bytes as f64 / summary.simulated_discharge_s.max(1e-9),
+                super::bytes_rate(s.bytes, summary.simulated_discharge_s),
                 path.display(),
                 s.dropped
             );
@@ -126,3 +126,29 @@ mod disabled {
 pub use disabled::*;
 #[cfg(feature = "record")]
 pub use enabled::*;
+
+/// The recording's size per simulated second of discharge; none after a discharge of 0 s
+/// (a run stopped during the fill), where a rate would be a division by ~0.
+#[cfg_attr(not(feature = "record"), allow(dead_code))]
+fn bytes_rate(bytes: u64, discharge_s: f64) -> String {
+    if discharge_s > 0.0 {
+        format!(
+            "{:.0} bytes per simulated second",
+            bytes as f64 / discharge_s
+        )
+    } else {
+        "no discharge simulated".to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn no_rate_after_a_discharge_of_zero_seconds() {
+        assert_eq!(super::bytes_rate(12958, 0.0), "no discharge simulated");
+        assert_eq!(
+            super::bytes_rate(1000, 0.5),
+            "2000 bytes per simulated second"
+        );
+    }
+}
