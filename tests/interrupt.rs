@@ -257,7 +257,11 @@ fn sigint_during_a_study_exits_130_and_marks_its_cases_interrupted() {
         took < Duration::from_secs(5),
         "stopped {took:?} after SIGINT"
     );
-    assert!(out.join("REPORT.md").exists());
+    let report = std::fs::read_to_string(out.join("REPORT.md")).expect("REPORT.md");
+    assert!(
+        report.contains("**Interrupted** (SIGINT/SIGTERM)") && report.contains("baseline"),
+        "REPORT.md is not marked interrupted:\n{report}"
+    );
     let record: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(out.join("baseline/case.json")).expect("baseline/case.json"),
     )

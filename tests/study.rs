@@ -142,8 +142,21 @@ fn a_missing_case_is_not_evaluated_and_the_report_names_every_finding() {
         beverloo_rate_particles_per_s: 800.0,
         cases,
         findings,
+        interrupted_cases: Vec::new(),
+        interrupted: false,
     };
     let report = report_markdown(&study);
+    assert!(!report.contains("Interrupted"));
+    let interrupted = StudyResult {
+        interrupted_cases: vec!["baseline".into()],
+        interrupted: true,
+        ..study.clone()
+    };
+    let text = report_markdown(&interrupted);
+    assert!(
+        text.contains("**Interrupted** (SIGINT/SIGTERM): cases baseline stopped before their end"),
+        "{text}"
+    );
     for title in FINDING_TITLES {
         assert!(report.contains(title), "{title} missing");
     }

@@ -179,6 +179,14 @@ pub fn beverloo_rate(config: &Config) -> Real {
 }
 
 /// Reads a finished case back: summary.json, case.json and the time series.
+/// Whether the case in `dir` was stopped by SIGINT/SIGTERM (its `case.json` says so).
+pub fn case_interrupted(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("case.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<CaseRecord>(&text).ok())
+        .is_some_and(|record| record.interrupted)
+}
+
 pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
     let read = |name: &str| -> Result<String, StudyError> {
         let path = dir.join(name);

@@ -96,6 +96,19 @@ pub(super) fn write_figures(dir: &Path, study: &StudyResult) -> Result<(), Study
     Ok(())
 }
 
+/// The banner of a report written after SIGINT/SIGTERM.
+fn interrupted_note(cases: &[String]) -> String {
+    let which = if cases.is_empty() {
+        "every case had finished".to_string()
+    } else {
+        format!(
+            "cases {} stopped before their end, so their numbers cover only the part that ran",
+            cases.join(", ")
+        )
+    };
+    format!("> **Interrupted** (SIGINT/SIGTERM): {which}. Running the same command again resumes: finished cases are skipped, interrupted ones run again.\n\n")
+}
+
 /// `REPORT.md` from the study's numbers.
 pub fn report_markdown(study: &StudyResult) -> String {
     let mut s = String::new();
@@ -103,6 +116,9 @@ pub fn report_markdown(study: &StudyResult) -> String {
     s.push_str(
         "# The paper's study (section 3): inverted-cone insert, vertex angle and position\n\n",
     );
+    if study.interrupted {
+        s.push_str(&interrupted_note(&study.interrupted_cases));
+    }
     s.push_str(&format!(
         "Mode: **{}**, {} cases ({} side by side); the cases took {:.0} s of wall time added up (preparation and discharge, as recorded when each ran; side by side, the study takes less); this invocation took {:.0} s.\n\n",
         if study.quick { "quick" } else { "full" },

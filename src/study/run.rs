@@ -199,6 +199,9 @@ pub struct StudyResult {
     pub beverloo_rate_particles_per_s: Real,
     pub cases: Vec<CaseResult>,
     pub findings: Vec<Finding>,
+    /// Stopped by SIGINT/SIGTERM: the cases that did not run to their end (REPORT.md says so).
+    pub interrupted_cases: Vec<String>,
+    pub interrupted: bool,
 }
 
 /// Runs the paper's study: every case, then the cross-case figures and `REPORT.md`.
@@ -285,7 +288,14 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         .map(|c| read_case(&options.out_dir.join(&c.name)))
         .collect::<Result<_, _>>()?;
     let findings = verdicts(&results);
+    let interrupted_cases: Vec<String> = cases
+        .iter()
+        .filter(|c| super::measure::case_interrupted(&options.out_dir.join(&c.name)))
+        .map(|c| c.name.clone())
+        .collect();
     let study = StudyResult {
+        interrupted: crate::interrupt::requested() || !interrupted_cases.is_empty(),
+        interrupted_cases,
         quick: options.quick,
         duration_s: duration,
         jobs,
