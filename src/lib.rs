@@ -13,6 +13,7 @@ pub mod experiment;
 pub mod flag_values;
 pub mod integrator;
 pub mod interrupt;
+pub mod log_noise;
 pub mod materials;
 pub mod math;
 pub mod measure;
