@@ -150,6 +150,26 @@ pub struct Run {
 }
 
 impl Run {
+    /// [`Run::start`] with the fill shown on `progress`: its percent is how far the kinetic
+    /// energy has come down to the settle threshold (or the time toward the cap).
+    pub fn start_showing(config: &Config, progress: &mut Progress) -> Result<Self, SiloError> {
+        let max_fill = config.fill.max_settle_time_s;
+        let mut peak_energy: Real = 0.0;
+        let run = Self::start(config, |t, ke| {
+            peak_energy = peak_energy.max(ke);
+            let settle = crate::progress::settle_fraction(
+                t,
+                max_fill,
+                ke,
+                peak_energy,
+                config.fill.settle_kinetic_energy_j,
+            );
+            progress.update("fill", t, Some(settle), &format!("mean KE {ke:.2e} J"));
+        });
+        progress.finish();
+        run
+    }
+
     /// Fills (or loads the fill) and removes the plug.
     pub fn start(
         config: &Config,
@@ -760,20 +780,7 @@ pub fn simulate_with(
         crate::output_path::check_dir(dir)?;
     }
     let mut progress = Progress::new(options.progress);
-    let max_fill = config.fill.max_settle_time_s;
-    let mut peak_energy: Real = 0.0;
-    let mut run = Run::start(config, |t, ke| {
-        peak_energy = peak_energy.max(ke);
-        let settle = crate::progress::settle_fraction(
-            t,
-            max_fill,
-            ke,
-            peak_energy,
-            config.fill.settle_kinetic_energy_j,
-        );
-        progress.update("fill", t, Some(settle), &format!("mean KE {ke:.2e} J"));
-    })?;
-    progress.finish();
+    let mut run = Run::start_showing(config, &mut progress)?;
     log::info!(
         "filled {} particles in {:.1} s (fill top {:.3} m); discharging",
         run.silo.initial_count,

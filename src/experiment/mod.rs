@@ -88,11 +88,7 @@ pub fn run_experiment(
     }
     let clock = Instant::now();
     let mut progress = Progress::new(options.progress);
-    let max_fill = plan.config.fill.max_settle_time_s;
-    let mut run = Run::start(&plan.config, |t, ke| {
-        progress.update("fill", t, Some(max_fill), &format!("mean KE {ke:.2e} J"))
-    })?;
-    progress.finish();
+    let mut run = Run::start_showing(&plan.config, &mut progress)?;
     if let Some(dir) = &options.out_dir {
         run.silo.world.settings.failure_checkpoint_dir = Some(dir.clone());
     }
