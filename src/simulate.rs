@@ -93,6 +93,10 @@ pub struct Summary {
     pub rate_window: String,
     pub rate_window_s: [Real; 2],
     pub particles_remaining: u64,
+    /// Below the orifice plane, not yet removed: with `particles_remaining` and
+    /// `discharged_particles` this counts every particle (without recirculation the three add
+    /// up to `initial_particles`).
+    pub particles_in_transit: u64,
     pub initial_particles: u64,
     pub initial_mass_kg: Real,
     pub discharged_mass_kg: Real,
@@ -449,6 +453,7 @@ impl Run {
             rate_window: label,
             rate_window_s: [from, to],
             particles_remaining: silo.particles_in_silo(),
+            particles_in_transit: silo.particles_in_transit(),
             initial_particles: silo.initial_count,
             initial_mass_kg: silo.initial_mass,
             discharged_mass_kg: silo.discharge.mass,

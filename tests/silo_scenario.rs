@@ -67,9 +67,13 @@ fn the_default_run_flows_steadily_and_loads_the_insert() {
     ] {
         assert!(dir.join(name).exists(), "{name} missing");
     }
-    // Mass is conserved exactly: in the silo (or falling out) + discharged = initial.
+    // Every particle is counted: in the silo + falling out below the orifice + discharged.
+    assert!(
+        summary.particles_in_transit > 0,
+        "a flowing silo has particles in transit"
+    );
     assert_eq!(
-        summary.discharged_particles + (summary.initial_particles - summary.discharged_particles),
+        summary.discharged_particles + summary.particles_remaining + summary.particles_in_transit,
         summary.initial_particles
     );
     let rel = (summary.remaining_mass_kg + summary.discharged_mass_kg - summary.initial_mass_kg)

@@ -886,6 +886,14 @@ impl Silo {
             .count() as u64
     }
 
+    /// Particles below the orifice plane that have not reached the removal depth yet.
+    pub fn particles_in_transit(&self) -> u64 {
+        let p = &self.world.particles;
+        (0..p.len())
+            .filter(|&i| p.is_active(i) && p.position[i].z <= 0.0)
+            .count() as u64
+    }
+
     pub fn save(&self, path: &std::path::Path) -> Result<(), CheckpointError> {
         let io = |source| CheckpointError::Io {
             path: path.display().to_string(),
