@@ -4,126 +4,146 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
+use common::synthetic_cases::{by_name, frames, paper_like, set_mean_pressure, SEEDS};
 use silo_dem::study::{
-    report_markdown, verdicts, CaseResult, StudyResult, VFrame, Verdict, FIGURES, FINDING_TITLES,
+    combine_seeds, report_markdown, verdicts, CaseResult, StudyResult, Verdict, FIGURES,
+    FINDING_TITLES,
 };
 
-fn frames(depth_mm: f64) -> Vec<VFrame> {
-    (0..3)
-        .map(|k| VFrame {
-            time_s: k as f64,
-            label: format!("snapshot {k}"),
-            depth_m: Some(if k == 0 { 0.0 } else { 1e-3 * depth_mm }),
-            interfaces: 3,
-        })
-        .collect()
-}
-
-/// A case with a rising pressure profile scaled by `pressure` (so s10 is the maximum).
-fn case(
-    name: &str,
-    insert: Option<(f64, f64)>,
-    rate: f64,
-    low_speed: f64,
-    pressure: f64,
-) -> CaseResult {
-    CaseResult {
-        name: name.into(),
-        label: name.into(),
-        vertex_angle_deg: insert.map(|i| i.0),
-        insert_height_m: insert.map(|i| i.1),
-        particles: 4000,
-        removed_for_insert: 0,
-        discharge_rate_particles_per_s: rate,
-        discharge_rate_se: Some(5.0),
-        mass_rate_kg_per_s: rate * 2e-4,
-        rate_window: "15-60 % of the mass discharged".into(),
-        time_to_empty_s: Some(4000.0 / rate),
-        simulated_discharge_s: 4000.0 / rate,
-        discharged_particles: 4000,
-        low_speed_area_fraction: low_speed,
-        segment_pressure_pa: (1..=10).map(|k| pressure * k as f64 / 5.5).collect(),
-        mean_pressure_se_pa: Some(1.0),
-        v_frames: frames(20.0),
-        fill_top_m: 0.45,
-        case_wall_seconds: 1.0,
-    }
-}
-
-/// Numbers that agree with every finding of the paper.
-fn paper_like() -> Vec<CaseResult> {
-    vec![
-        case("baseline", None, 1000.0, 0.30, 800.0),
-        case("theta30", Some((30.0, 0.06)), 900.0, 0.25, 700.0),
-        case("theta60_B", Some((60.0, 0.06)), 910.0, 0.20, 750.0),
-        case("theta90", Some((90.0, 0.06)), 905.0, 0.15, 650.0),
-        case("levelA", Some((60.0, 0.04)), 880.0, 0.28, 800.0),
-        case("levelC", Some((60.0, 0.08)), 920.0, 0.18, 720.0),
-        case("levelD", Some((60.0, 0.10)), 930.0, 0.10, 690.0),
-    ]
-}
-
-fn verdict_of(cases: &[CaseResult], finding: usize) -> Verdict {
-    let findings = verdicts(cases);
-    assert_eq!(findings.len(), FINDING_TITLES.len());
-    assert_eq!(findings[finding].title, FINDING_TITLES[finding]);
-    findings[finding].verdict
-}
-
-fn by_name<'a>(cases: &'a mut [CaseResult], name: &str) -> &'a mut CaseResult {
-    cases.iter_mut().find(|c| c.name == name).unwrap()
-}
-
 #[test]
-fn paper_like_numbers_reproduce_every_finding() {
+fn paper_like_numbers_reproduce_every_finding_and_state_the_test() {
     let cases = paper_like();
     for (k, f) in verdicts(&cases).iter().enumerate() {
         assert_eq!(f.verdict, Verdict::Reproduced, "finding {k}: {f:?}");
         assert!(!f.evidence.is_empty());
+        assert!(f.test.contains("SE"), "finding {k} states no test: {f:?}");
     }
 }
 
+/// Each finding can be reproduced, contradicted (the opposite resolved) and not resolved
+/// (a difference inside the noise).
 #[test]
-fn changing_one_number_flips_its_verdict() {
-    // 1. A flat interface in one insert case.
-    let mut cases = paper_like();
-    by_name(&mut cases, "levelC").v_frames = frames(2.0);
-    assert_eq!(verdict_of(&cases, 0), Verdict::NotReproduced);
+fn every_finding_reaches_each_of_the_three_verdicts() {
+    use Verdict::{Contradicted, NotResolved};
+    let check = |finding: usize, expected: Verdict, change: &dyn Fn(&mut Vec<CaseResult>)| {
+        let mut cases = paper_like();
+        change(&mut cases);
+        let f = &verdicts(&cases)[finding];
+        assert_eq!(f.verdict, expected, "finding {}: {f:?}", finding + 1);
+        if expected == NotResolved {
+            assert!(
+                f.note.contains("resolv") || f.note.contains("seeds"),
+                "{f:?}"
+            );
+        }
+    };
+    // 1. A flat interface in one insert case (2 ± 1 mm), or one just at the threshold.
+    check(0, Contradicted, &|c| {
+        by_name(c, "levelC").v_frames = frames(2.0, 1.0)
+    });
+    check(0, NotResolved, &|c| {
+        by_name(c, "levelC").v_frames = frames(8.0, 1.0)
+    });
+    // 2. One angle 20 % faster; 10 % faster with a large error; 5 % is still equal.
+    check(1, Contradicted, &|c| {
+        by_name(c, "theta30").discharge_rate_particles_per_s = 1100.0
+    });
+    check(1, NotResolved, &|c| {
+        let t = by_name(c, "theta30");
+        t.discharge_rate_particles_per_s = 990.0;
+        t.discharge_rate_se = Some(30.0);
+    });
+    check(1, Verdict::Reproduced, &|c| {
+        by_name(c, "theta30").discharge_rate_particles_per_s = 950.0
+    });
+    // 3. θ = 90° with the largest low-speed zone; next to 60° within the noise; one seed.
+    check(2, Contradicted, &|c| {
+        by_name(c, "theta90").low_speed_area_fraction = 0.4
+    });
+    check(2, NotResolved, &|c| {
+        by_name(c, "theta90").low_speed_area_fraction = 0.19
+    });
+    check(2, NotResolved, &|c| {
+        c.iter_mut().for_each(|x| {
+            x.low_speed_area_fraction_se = None;
+            x.seeds = 1;
+        })
+    });
+    // 4. The maximum at s5 in one angle case; s9 1 Pa below s10 (± 1 Pa each).
+    check(3, Contradicted, &|c| {
+        by_name(c, "theta60_B").segment_pressure_pa[4] = 5000.0
+    });
+    check(3, NotResolved, &|c| {
+        let p = &mut by_name(c, "theta60_B").segment_pressure_pa;
+        p[8] = p[9] - 1.0;
+    });
+    // 5. θ = 30° with the highest mean pressure; 1 Pa below θ = 60°.
+    check(4, Contradicted, &|c| {
+        set_mean_pressure(by_name(c, "theta30"), 840.0)
+    });
+    check(4, NotResolved, &|c| {
+        set_mean_pressure(by_name(c, "theta30"), 749.0)
+    });
+    // 6. Level A with the smallest low-speed zone; A next to B within the noise.
+    check(5, Contradicted, &|c| {
+        by_name(c, "levelA").low_speed_area_fraction = 0.01
+    });
+    check(5, NotResolved, &|c| {
+        by_name(c, "levelA").low_speed_area_fraction = 0.205
+    });
+    // 7. Level D with the highest pressure; D 1 Pa below C.
+    check(6, Contradicted, &|c| {
+        set_mean_pressure(by_name(c, "levelD"), 1035.0)
+    });
+    check(6, NotResolved, &|c| {
+        set_mean_pressure(by_name(c, "levelD"), 719.0)
+    });
+}
 
-    // 2. One angle discharges 20 % faster.
-    let mut cases = paper_like();
-    by_name(&mut cases, "theta30").discharge_rate_particles_per_s = 1100.0;
-    assert_eq!(verdict_of(&cases, 1), Verdict::NotReproduced);
-    // ... while 5 % is still "about equal".
-    by_name(&mut cases, "theta30").discharge_rate_particles_per_s = 950.0;
-    assert_eq!(verdict_of(&cases, 1), Verdict::Reproduced);
+#[test]
+fn seeds_combine_into_means_with_standard_errors() {
+    let mut a = paper_like().remove(1);
+    let mut b = a.clone();
+    a.seeds = 1;
+    b.seeds = 1;
+    a.discharge_rate_particles_per_s = 880.0;
+    b.discharge_rate_particles_per_s = 920.0;
+    a.low_speed_area_fraction = 0.20;
+    b.low_speed_area_fraction = 0.30;
+    a.low_speed_area_fraction_se = None;
+    b.low_speed_area_fraction_se = None;
+    let c = combine_seeds(&[a.clone(), b]).unwrap();
+    assert_eq!(c.seeds, 2);
+    assert!((c.discharge_rate_particles_per_s - 900.0).abs() < 1e-9);
+    // Spread ±20 → sd 28.3, SE 20 (more than the batch part √(5² + 5²)/2 = 3.5).
+    assert!((c.discharge_rate_se.unwrap() - 20.0).abs() < 1e-9, "{c:?}");
+    assert!((c.low_speed_area_fraction - 0.25).abs() < 1e-12);
+    assert!((c.low_speed_area_fraction_se.unwrap() - 0.05).abs() < 1e-12);
+    assert_eq!(c.segment_pressure_se_pa.len(), 10);
+    assert!(c.v_frames[1].depth_se_m.is_some());
+    // One seed is unchanged.
+    assert_eq!(
+        combine_seeds(&[a.clone()]).unwrap().discharge_rate_se,
+        a.discharge_rate_se
+    );
+}
 
-    // 3. θ = 90° gets the largest low-speed zone.
+#[test]
+fn an_unresolved_finding_says_how_many_seeds_would_resolve_it() {
     let mut cases = paper_like();
-    by_name(&mut cases, "theta90").low_speed_area_fraction = 0.4;
-    assert_eq!(verdict_of(&cases, 2), Verdict::NotReproduced);
-
-    // 4. The maximum moves to s5 in one angle case.
-    let mut cases = paper_like();
-    by_name(&mut cases, "theta60_B").segment_pressure_pa[4] = 5000.0;
-    assert_eq!(verdict_of(&cases, 3), Verdict::NotReproduced);
-
-    // 5. θ = 30° gets the highest mean pressure.
-    let mut cases = paper_like();
-    let p = &mut by_name(&mut cases, "theta30").segment_pressure_pa;
-    p.iter_mut().for_each(|x| *x *= 1.2);
-    assert_eq!(verdict_of(&cases, 4), Verdict::NotReproduced);
-
-    // 6. Level A gets the smallest low-speed zone.
-    let mut cases = paper_like();
-    by_name(&mut cases, "levelA").low_speed_area_fraction = 0.01;
-    assert_eq!(verdict_of(&cases, 5), Verdict::NotReproduced);
-
-    // 7. Level D gets the highest pressure.
-    let mut cases = paper_like();
-    let p = &mut by_name(&mut cases, "levelD").segment_pressure_pa;
-    p.iter_mut().for_each(|x| *x *= 1.5);
-    assert_eq!(verdict_of(&cases, 6), Verdict::NotReproduced);
+    // θ = 30° 1 Pa below θ = 60° (± 1 Pa each): 0.71 SE, (2 / 0.71)² = 8× the averaging.
+    set_mean_pressure(by_name(&mut cases, "theta30"), 749.0);
+    let f = &verdicts(&cases)[4];
+    assert_eq!(f.verdict, Verdict::NotResolved);
+    assert!(f.note.contains("8.0×"), "{}", f.note);
+    assert!(
+        f.note
+            .contains(&format!("≈ {} seeds (now {SEEDS})", 8 * SEEDS)),
+        "{}",
+        f.note
+    );
 }
 
 #[test]
@@ -138,6 +158,7 @@ fn a_missing_case_is_not_evaluated_and_the_report_names_every_finding() {
         quick: true,
         duration_s: Some(0.8),
         jobs: 2,
+        seeds: 1,
         wall_seconds: 1.0,
         beverloo_rate_particles_per_s: 800.0,
         cases,
@@ -216,7 +237,14 @@ fn quick_study_through_the_binary_writes_every_file_and_resumes() {
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     for line in finding_lines(&report) {
         assert!(
-            line.contains("reproduced") || line.contains("not evaluated"),
+            [
+                "reproduced",
+                "contradicted",
+                "not resolved",
+                "not evaluated"
+            ]
+            .iter()
+            .any(|v| line.contains(v)),
             "no verdict: {line}"
         );
     }

@@ -21,6 +21,10 @@ pub struct StudyArgs {
     /// Cases run side by side (0 = one per core, one solver thread each).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// Independent fills (seeds) per case; means with standard errors over them
+    /// (0 = 2, 1 with --quick).
+    #[arg(long, default_value_t = 0)]
+    pub seeds: usize,
 }
 
 pub fn run(args: StudyArgs) -> Result<()> {
@@ -30,12 +34,14 @@ pub fn run(args: StudyArgs) -> Result<()> {
         quick,
         cases_dir,
         jobs,
+        seeds,
     } = args;
     let options = silo_dem::study::StudyOptions {
         out_dir: out.clone(),
         cases_dir,
         quick,
         jobs,
+        seeds,
     };
     #[cfg(any(feature = "record", feature = "ros"))]
     silo_dem::interrupt::install()?;

@@ -10,6 +10,7 @@ use crate::config::Config;
 use crate::math::Real;
 use crate::report::output::ParticleFrame;
 
+use super::significance::Estimate;
 use super::{io_error, StudyError};
 
 /// What the study remembers of a finished case, next to its summary.json (`case.json`).
@@ -39,6 +40,9 @@ pub struct VFrame {
     pub label: String,
     /// Mean over the colour interfaces of (interface height near the wall − near the axis).
     pub depth_m: Option<Real>,
+    /// Standard error of `depth_m` over the seeds (`None`: one seed).
+    #[serde(default)]
+    pub depth_se_m: Option<Real>,
     pub interfaces: usize,
 }
 
@@ -135,17 +139,56 @@ pub struct CaseResult {
     pub simulated_discharge_s: Real,
     pub discharged_particles: u64,
     pub low_speed_area_fraction: Real,
+    /// Standard error of the low-speed fraction over the seeds (`None`: one seed).
+    #[serde(default)]
+    pub low_speed_area_fraction_se: Option<Real>,
     /// Mean normal pressure per hopper segment, mean of both walls, s1 at the outlet.
     pub segment_pressure_pa: Vec<Real>,
+    /// Standard error per segment (empty: no estimate), like `mean_pressure_se_pa`.
+    #[serde(default)]
+    pub segment_pressure_se_pa: Vec<Real>,
     /// Standard error of the wall-mean pressure from 4 blocks of the rate window.
     pub mean_pressure_se_pa: Option<Real>,
+    /// Independent fills (seeds) behind these numbers.
+    #[serde(default = "one_seed")]
+    pub seeds: usize,
     /// V-shape proxy per flow-pattern snapshot (0: t = 0, then 20 %, 40 %, ... discharged).
     pub v_frames: Vec<VFrame>,
     pub fill_top_m: Real,
     pub case_wall_seconds: Real,
 }
 
+fn one_seed() -> usize {
+    1
+}
+
 impl CaseResult {
+    pub fn rate(&self) -> Estimate {
+        Estimate::new(self.discharge_rate_particles_per_s, self.discharge_rate_se)
+    }
+
+    pub fn mean_pressure(&self) -> Estimate {
+        Estimate::new(self.mean_pressure_pa(), self.mean_pressure_se_pa)
+    }
+
+    /// Segment k (0-based, s1 at the outlet) with its standard error.
+    pub fn segment(&self, k: usize) -> Estimate {
+        Estimate::new(
+            self.segment_pressure_pa
+                .get(k)
+                .copied()
+                .unwrap_or(Real::NAN),
+            self.segment_pressure_se_pa.get(k).copied(),
+        )
+    }
+
+    pub fn low_speed(&self) -> Estimate {
+        Estimate::new(
+            self.low_speed_area_fraction,
+            self.low_speed_area_fraction_se,
+        )
+    }
+
     /// 1-based segment of the highest mean pressure.
     pub fn max_segment(&self) -> usize {
         self.segment_pressure_pa
@@ -207,10 +250,10 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
     let config = &summary["config"];
     let enabled = config["insert"]["enabled"].as_bool().unwrap_or(false);
     let window = list(&summary["rate_window_s"]);
-    let (rate_se, pressure_se) = if window.len() == 2 {
+    let errors = if window.len() == 2 {
         block_errors(&read("timeseries.csv")?, window[0], window[1])
     } else {
-        (None, None)
+        BlockErrors::default()
     };
     Ok(CaseResult {
         name: record.name.clone(),
@@ -220,24 +263,36 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
         particles: summary["initial_particles"].as_u64().unwrap_or(0),
         removed_for_insert: record.removed_for_insert,
         discharge_rate_particles_per_s: num(&summary["discharge_rate_particles_per_s"]),
-        discharge_rate_se: rate_se,
+        discharge_rate_se: errors.rate,
         mass_rate_kg_per_s: num(&summary["mass_rate_kg_per_s"]),
         rate_window: summary["rate_window"].as_str().unwrap_or("").to_string(),
         time_to_empty_s: summary["time_to_empty_s"].as_f64(),
         simulated_discharge_s: num(&summary["simulated_discharge_s"]),
         discharged_particles: summary["discharged_particles"].as_u64().unwrap_or(0),
         low_speed_area_fraction: num(&summary["low_speed_area_fraction"]),
+        low_speed_area_fraction_se: None,
         segment_pressure_pa,
-        mean_pressure_se_pa: pressure_se,
+        segment_pressure_se_pa: errors.segments,
+        mean_pressure_se_pa: errors.mean_pressure,
+        seeds: 1,
         v_frames: record.v_frames.clone(),
         fill_top_m: num(&summary["fill_top_m"]),
         case_wall_seconds: record.case_wall_seconds,
     })
 }
 
-/// Standard errors of the rate and of the wall-mean pressure from 4 equal blocks of the rows
-/// in (from, to].
-fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>) {
+/// Batch-means standard errors of one run.
+#[derive(Debug, Default, PartialEq)]
+struct BlockErrors {
+    rate: Option<Real>,
+    mean_pressure: Option<Real>,
+    /// Per segment, mean of both walls (empty: no estimate).
+    segments: Vec<Real>,
+}
+
+/// Standard errors of the rate, of the wall-mean pressure and of each segment's pressure
+/// (both walls) from 4 equal blocks of the rows in (from, to].
+fn block_errors(csv: &str, from: Real, to: Real) -> BlockErrors {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
@@ -249,8 +304,17 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
         })
         .map(|(i, _)| i)
         .collect();
+    // Segment k's two columns: left_s{k}_pa and right_s{k}_pa.
+    let segments: Vec<[usize; 2]> = (1..)
+        .map_while(|k| {
+            Some([
+                col(&format!("left_s{k}_pa"))?,
+                col(&format!("right_s{k}_pa"))?,
+            ])
+        })
+        .collect();
     let (Some(t_col), Some(n_col)) = (col("time_s"), col("discharged_particles")) else {
-        return (None, None);
+        return BlockErrors::default();
     };
     let rows: Vec<Vec<Real>> = lines
         .map(|l| {
@@ -261,7 +325,7 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
         .filter(|r: &Vec<Real>| r.len() == header.len() && r[t_col] > from && r[t_col] <= to)
         .collect();
     if rows.len() < 8 || pressure_cols.is_empty() {
-        return (None, None);
+        return BlockErrors::default();
     }
     let blocks = 4;
     let size = rows.len() / blocks;
@@ -272,6 +336,7 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
     };
     let mut rates = Vec::new();
     let mut pressures = Vec::new();
+    let mut per_segment: Vec<Vec<Real>> = vec![Vec::new(); segments.len()];
     for b in 0..blocks {
         let chunk = &rows[b * size..(b + 1) * size];
         let (first, last) = (&chunk[0], &chunk[chunk.len() - 1]);
@@ -279,19 +344,21 @@ fn block_errors(csv: &str, from: Real, to: Real) -> (Option<Real>, Option<Real>)
         if span > 0.0 {
             rates.push((last[n_col] - first[n_col]) / span);
         }
-        let p = chunk
-            .iter()
-            .map(|r| {
-                pressure_cols.iter().map(|&c| r[c]).sum::<Real>() / pressure_cols.len() as Real
-            })
-            .sum::<Real>()
-            / chunk.len() as Real;
-        pressures.push(p);
+        let block_mean = |f: &dyn Fn(&Vec<Real>) -> Real| {
+            chunk.iter().map(f).sum::<Real>() / chunk.len() as Real
+        };
+        pressures.push(block_mean(&|r| {
+            pressure_cols.iter().map(|&c| r[c]).sum::<Real>() / pressure_cols.len() as Real
+        }));
+        for (k, [l, r]) in segments.iter().enumerate() {
+            per_segment[k].push(block_mean(&|row| 0.5 * (row[*l] + row[*r])));
+        }
     }
-    (
-        (rates.len() == blocks).then(|| se(&rates)),
-        Some(se(&pressures)),
-    )
+    BlockErrors {
+        rate: (rates.len() == blocks).then(|| se(&rates)),
+        mean_pressure: Some(se(&pressures)),
+        segments: per_segment.iter().map(|v| se(v)).collect(),
+    }
 }
 
 #[cfg(test)]
@@ -305,5 +372,30 @@ mod tests {
             .collect();
         let h = interface_height(&mut column, 0).unwrap();
         assert!((h - 0.115).abs() < 1e-9, "{h}");
+    }
+
+    #[test]
+    fn block_errors_cover_every_segment() {
+        // Two segments; s2 alternates between blocks (±1 Pa on both walls), s1 is constant.
+        let mut csv = String::from(
+            "time_s,discharged_particles,left_s1_pa,left_s2_pa,right_s1_pa,right_s2_pa\n",
+        );
+        for i in 0..16 {
+            let s2 = if (i / 4) % 2 == 0 { 9.0 } else { 11.0 };
+            csv.push_str(&format!(
+                "{},{},5,{s2},5,{s2}\n",
+                0.1 * (i + 1) as Real,
+                10 * i
+            ));
+        }
+        let e = block_errors(&csv, 0.0, 10.0);
+        assert_eq!(e.segments.len(), 2);
+        assert_eq!(e.segments[0], 0.0);
+        // Block means 9, 11, 9, 11: sd 1.155, SE 0.577.
+        assert!(
+            (e.segments[1] - (4.0 / 3.0 as Real).sqrt() / 2.0).abs() < 1e-12,
+            "{e:?}"
+        );
+        assert!(e.rate.is_some() && e.mean_pressure.is_some());
     }
 }

@@ -18,8 +18,10 @@
 mod cases;
 mod install;
 mod measure;
+mod replicates;
 mod report;
 mod run;
+pub mod significance;
 mod verdicts;
 
 use std::path::Path;
@@ -34,6 +36,7 @@ use crate::simulate::SimulateError;
 pub use cases::{load_cases, CaseSpec};
 pub use install::{install_insert, shared_fill_config};
 pub use measure::{beverloo_rate, read_case, v_depth, CaseRecord, CaseResult, VFrame};
+pub use replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 pub use report::{report_markdown, FIGURES};
 pub use run::{default_jobs, run_paper_study, StudyOptions, StudyResult};
 pub use verdicts::{verdicts, Finding, Verdict};

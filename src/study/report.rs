@@ -104,9 +104,10 @@ pub fn report_markdown(study: &StudyResult) -> String {
         "# The paper's study (section 3): inverted-cone insert, vertex angle and position\n\n",
     );
     s.push_str(&format!(
-        "Mode: **{}**, {} cases ({} side by side); the cases took {:.0} s of wall time added up (preparation and discharge, as recorded when each ran; side by side, the study takes less); this invocation took {:.0} s.\n\n",
+        "Mode: **{}**, {} cases × {} seed(s) (independent fills; `--seeds`), {} side by side; the cases took {:.0} s of wall time added up (preparation and discharge, as recorded when each ran; side by side, the study takes less); this invocation took {:.0} s.\n\n",
         if study.quick { "quick" } else { "full" },
         cases.len(),
+        study.seeds,
         study.jobs,
         cases.iter().map(|c| c.case_wall_seconds).sum::<Real>(),
         study.wall_seconds
@@ -148,7 +149,7 @@ pub fn report_markdown(study: &StudyResult) -> String {
     s.push_str("|---|---|---|---|---|---|---|---|---|\n");
     for c in cases {
         s.push_str(&format!(
-            "| {} | {} | {} ({}) | {:.0}{} | {:.4} | {} | {:.1} | s{} | {:.1}{} |\n",
+            "| {} | {} | {} ({}) | {:.0}{} | {:.4} | {} | {:.1}{} | s{} | {:.1}{} |\n",
             c.name,
             c.label,
             c.particles,
@@ -162,6 +163,8 @@ pub fn report_markdown(study: &StudyResult) -> String {
                 |t| format!("{t:.2}")
             ),
             100.0 * c.low_speed_area_fraction,
+            c.low_speed_area_fraction_se
+                .map_or(String::new(), |e| format!(" ± {:.1}", 100.0 * e)),
             c.max_segment(),
             c.mean_pressure_pa(),
             c.mean_pressure_se_pa
@@ -181,8 +184,11 @@ pub fn report_markdown(study: &StudyResult) -> String {
     s.push('\n');
     for c in cases {
         s.push_str(&format!("| {} |", c.name));
-        for p in &c.segment_pressure_pa {
-            s.push_str(&format!(" {p:.1} |"));
+        for (k, p) in c.segment_pressure_pa.iter().enumerate() {
+            match c.segment_pressure_se_pa.get(k) {
+                Some(e) => s.push_str(&format!(" {p:.1} ± {e:.1} |")),
+                None => s.push_str(&format!(" {p:.1} |")),
+            }
         }
         s.push('\n');
     }
@@ -195,6 +201,7 @@ pub fn report_markdown(study: &StudyResult) -> String {
             .join("; "),
     );
     s.push_str(".\n\n## The paper's findings\n\n");
+    s.push_str(&format!("Each finding is a claim about means of the cases, decided by the test stated under it: **reproduced** when every difference the claim needs is resolved ({}), **contradicted** when one is resolved the other way, **not resolved** when the noise hides it (with the averaging that would resolve it, from the measured variance). Standard errors: batch means (4 blocks of the rate window) inside a run, and the spread of the seeds when there are several (`--seeds`).\n\n", "difference > 2 standard errors of the difference, or for finding 2 an equivalence test with a stated margin"));
     for (k, f) in study.findings.iter().enumerate() {
         s.push_str(&format!(
             "{}. **{}** — **{}**.  \n   Evidence: {}.",
@@ -203,19 +210,22 @@ pub fn report_markdown(study: &StudyResult) -> String {
             f.verdict.text(),
             f.evidence
         ));
+        if !f.test.is_empty() {
+            s.push_str(&format!("  \n   Test: {}.", f.test));
+        }
         if !f.note.is_empty() {
             s.push_str(&format!("  \n   {}", f.note));
         }
         s.push_str("\n\n");
     }
-    let reproduced = study
-        .findings
-        .iter()
-        .filter(|f| f.verdict == Verdict::Reproduced)
-        .count();
+    let count = |v: Verdict| study.findings.iter().filter(|f| f.verdict == v).count();
     s.push_str(&format!(
-        "{reproduced} of {} findings reproduced.\n\n",
-        study.findings.len()
+        "Of {} findings: {} reproduced, {} contradicted, {} not resolved, {} not evaluated.\n\n",
+        study.findings.len(),
+        count(Verdict::Reproduced),
+        count(Verdict::Contradicted),
+        count(Verdict::NotResolved),
+        count(Verdict::NotEvaluated)
     ));
     s.push_str("## Figures\n\n");
     for f in FIGURES {

@@ -15,10 +15,11 @@ use crate::scenario::silo::Silo;
 use crate::simulate::{simulate, SimulateOptions};
 
 use super::install::prepare_case;
+use super::replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 use super::report::write_figures;
 use super::{
     beverloo_rate, io_error, load_cases, read_case, report_markdown, shared_fill_config, v_depth,
-    verdicts, CaseRecord, CaseResult, CaseSpec, Finding, StudyError, VFrame, FULL_MAX_DISCHARGE_S,
+    verdicts, CaseRecord, CaseResult, Finding, StudyError, VFrame, FULL_MAX_DISCHARGE_S,
     INSTALL_SETTLE_S, QUICK_DISCHARGE_S, QUICK_PARTICLES,
 };
 
@@ -30,6 +31,8 @@ pub struct StudyOptions {
     pub quick: bool,
     /// Cases side by side; 0 = the default ([`default_jobs`]).
     pub jobs: usize,
+    /// Independent fills per case; 0 = the default ([`DEFAULT_SEEDS`], 1 with `quick`).
+    pub seeds: usize,
 }
 
 /// Cases run side by side by default: one per core, one solver thread each (measured faster
@@ -70,12 +73,18 @@ impl Board {
 fn run_case(
     index: usize,
     total: usize,
-    case: &CaseSpec,
+    seed_run: &SeedRun,
     options: &StudyOptions,
     duration: Option<Real>,
     board: &Board,
 ) -> Result<(), StudyError> {
-    let dir = options.out_dir.join(&case.name);
+    let case = &seed_run.spec;
+    let dir = seed_run.dir.clone();
+    let who = if seed_run.replicate == 0 {
+        case.name.clone()
+    } else {
+        format!("{} seed {}", case.name, case.config.seed)
+    };
     let record_path = dir.join("case.json");
     let physics = physics_json(&case.config);
     if let (Ok(text), true) = (
@@ -90,7 +99,7 @@ fn run_case(
             {
                 log::info!(
                     "case {} ({}/{total}): done already, skipped",
-                    case.name,
+                    who,
                     index + 1
                 );
                 board.fraction.lock().expect("progress lock")[index] = 1.0;
@@ -98,7 +107,7 @@ fn run_case(
             }
             log::info!(
                 "case {}: earlier outputs are for another configuration; rerunning",
-                case.name
+                who
             );
         }
     }
@@ -117,7 +126,7 @@ fn run_case(
         progress: false,
         shm_service: None,
     };
-    log::info!("case {} ({}/{total}): discharging", case.name, index + 1);
+    log::info!("case {who} ({}/{total}): discharging", index + 1);
     let summary = simulate(&run_config, &sim_options, |telemetry, run| {
         while v_frames.len() < run.frames.len() {
             let frame = &run.frames[v_frames.len()];
@@ -132,6 +141,7 @@ fn run_case(
                 time_s: frame.time,
                 label: frame.label.clone(),
                 depth_m: depth,
+                depth_se_m: None,
                 interfaces,
             });
         }
@@ -147,7 +157,7 @@ fn run_case(
             let (overall, eta) = board.overall();
             log::info!(
                 "case {} ({}/{total}): t = {t:.2} s, {} discharged, {} in silo ({:.0} %) | study {:.0} %, {eta}",
-                case.name,
+                who,
                 index + 1,
                 telemetry.discharge.cumulative_particles,
                 telemetry.discharge.particles_in_silo,
@@ -179,7 +189,7 @@ fn run_case(
     let (overall, eta) = board.overall();
     log::info!(
         "case {} ({}/{total}) done in {:.0} s: {:.0} particles/s, low-speed zone {:.1} % | study {:.0} %, {eta}",
-        case.name,
+        who,
         index + 1,
         record.case_wall_seconds,
         summary.discharge_rate_particles_per_s,
@@ -195,6 +205,8 @@ pub struct StudyResult {
     pub quick: bool,
     pub duration_s: Option<Real>,
     pub jobs: usize,
+    /// Independent fills per case.
+    pub seeds: usize,
     pub wall_seconds: Real,
     pub beverloo_rate_particles_per_s: Real,
     pub cases: Vec<CaseResult>,
@@ -221,17 +233,30 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         case.config.solver.threads = threads;
         case.config.validate()?;
     }
+    let seeds = match options.seeds {
+        0 if options.quick => 1,
+        0 => DEFAULT_SEEDS,
+        n if n > MAX_SEEDS => {
+            return Err(StudyError::Config(crate::error::ConfigError::OutOfRange {
+                key: "--seeds".into(),
+                value: n.to_string(),
+                range: format!("1..={MAX_SEEDS}"),
+            }))
+        }
+        n => n,
+    };
     crate::output_path::check_dir(&options.out_dir)?;
     log::info!(
-        "study paper{}: {} cases, {jobs} side by side with {threads} solver thread(s) each; discharge {}",
+        "study paper{}: {} cases × {seeds} seed(s), {jobs} side by side with {threads} solver thread(s) each; discharge {}",
         if options.quick { " (quick)" } else { "" },
         cases.len(),
         duration.map_or(format!("until empty (at most {FULL_MAX_DISCHARGE_S} s)"), |d| format!("{d} s per case"))
     );
-    // The shared fills first, with every core (one per distinct fill configuration).
+    let runs = seed_runs(&cases, seeds, &options.out_dir);
+    // The shared fills first, with every core (one per distinct fill configuration and seed).
     let mut seen: Vec<String> = Vec::new();
-    for case in &cases {
-        let mut base = shared_fill_config(&case.config);
+    for run in &runs {
+        let mut base = shared_fill_config(&run.spec.config);
         if base.fill.cache_dir.is_empty() {
             base.fill.cache_dir = options.out_dir.join("fills").display().to_string();
         }
@@ -250,14 +275,15 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
             }
         })?;
         log::info!(
-            "shared fill without insert: {} particles, top {:.3} m ({:.0} s)",
+            "shared fill without insert, seed {}: {} particles, top {:.3} m ({:.0} s)",
+            run.spec.config.seed,
             silo.initial_count,
             silo.fill_top,
             started.elapsed().as_secs_f64()
         );
     }
     let board = Board {
-        fraction: Mutex::new(vec![0.0; cases.len()]),
+        fraction: Mutex::new(vec![0.0; runs.len()]),
         started: Instant::now(),
     };
     let next = AtomicUsize::new(0);
@@ -266,11 +292,15 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         for _ in 0..jobs {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some(case) = cases.get(i) else { break };
-                if let Err(e) = run_case(i, cases.len(), case, options, duration, &board) {
-                    log::error!("case {} failed: {e}", case.name);
+                let Some(run) = runs.get(i) else { break };
+                if let Err(e) = run_case(i, runs.len(), run, options, duration, &board) {
+                    log::error!(
+                        "case {} (seed {}) failed: {e}",
+                        run.spec.name,
+                        run.spec.config.seed
+                    );
                     errors.lock().expect("error lock").push(StudyError::InCase {
-                        case: case.name.clone(),
+                        case: format!("{} (seed {})", run.spec.name, run.spec.config.seed),
                         source: Box::new(e),
                     });
                 }
@@ -280,15 +310,20 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
     if let Some(e) = errors.into_inner().expect("error lock").into_iter().next() {
         return Err(e);
     }
-    let results: Vec<CaseResult> = cases
+    let mut per_case: Vec<Vec<CaseResult>> = vec![Vec::new(); cases.len()];
+    for run in &runs {
+        per_case[run.case].push(read_case(&run.dir)?);
+    }
+    let results: Vec<CaseResult> = per_case
         .iter()
-        .map(|c| read_case(&options.out_dir.join(&c.name)))
-        .collect::<Result<_, _>>()?;
+        .filter_map(|seeds| combine_seeds(seeds))
+        .collect();
     let findings = verdicts(&results);
     let study = StudyResult {
         quick: options.quick,
         duration_s: duration,
         jobs,
+        seeds,
         wall_seconds: clock.elapsed().as_secs_f64(),
         beverloo_rate_particles_per_s: beverloo_rate(&cases[0].config),
         cases: results,

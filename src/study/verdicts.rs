@@ -1,18 +1,29 @@
 //! The paper's findings judged from the cases' numbers: a pure function, so a test can change
-//! one number and see a verdict flip.
+//! one number (or its standard error) and see a verdict move between the three values.
+//!
+//! Each finding is a claim tested with [`super::significance`]: an ordering is **reproduced**
+//! when every pairwise difference the claim needs exceeds 2 standard errors, **contradicted**
+//! when one of them is resolved the other way, and **not resolved** otherwise (with the
+//! averaging that would resolve it). Finding 2 ("about equal") is an equivalence test with a
+//! stated margin. The test of each finding is stated in [`Finding::test`] and in `REPORT.md`.
 
 use serde::{Deserialize, Serialize};
 
 use crate::math::Real;
 
+use super::significance::{all, effort_text, equivalent, less, Estimate, Outcome, RESOLVING_Z};
 use super::{
     CaseResult, EQUAL_RATE_TOLERANCE, FINDING_TITLES, V_SHAPE_MIN_DEPTH_M, V_SHAPE_SNAPSHOT,
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Verdict {
+    /// The claim holds and every difference it needs is resolved.
     Reproduced,
-    NotReproduced,
+    /// The opposite of the claim is resolved.
+    Contradicted,
+    /// Within noise.
+    NotResolved,
     /// A case the finding needs is missing.
     NotEvaluated,
 }
@@ -21,8 +32,17 @@ impl Verdict {
     pub fn text(self) -> &'static str {
         match self {
             Verdict::Reproduced => "reproduced",
-            Verdict::NotReproduced => "not reproduced",
+            Verdict::Contradicted => "contradicted",
+            Verdict::NotResolved => "not resolved",
             Verdict::NotEvaluated => "not evaluated",
+        }
+    }
+
+    fn of(outcome: Outcome) -> Self {
+        match outcome {
+            Outcome::Holds => Verdict::Reproduced,
+            Outcome::Opposite => Verdict::Contradicted,
+            Outcome::Unresolved { .. } => Verdict::NotResolved,
         }
     }
 }
@@ -31,9 +51,12 @@ impl Verdict {
 pub struct Finding {
     pub title: String,
     pub verdict: Verdict,
+    /// The statistical test that decides the verdict.
+    #[serde(default)]
+    pub test: String,
     /// The numbers behind the verdict.
     pub evidence: String,
-    /// What the run suggests where it disagrees (or a caveat where it agrees).
+    /// What the run suggests where it disagrees, or what would resolve it.
     pub note: String,
 }
 
@@ -61,92 +84,108 @@ pub(super) fn baseline(cases: &[CaseResult]) -> Option<&CaseResult> {
     cases.iter().find(|c| c.vertex_angle_deg.is_none())
 }
 
-/// Names and values ordered from low to high: "90° (1.2) < 30° (2.3) < 60° (3.4)".
-fn ordering(items: &[(&str, Real)], unit: &str, scale: Real, digits: usize) -> String {
-    let mut sorted: Vec<(&str, Real)> = items.to_vec();
-    sorted.sort_by(|a, b| a.1.total_cmp(&b.1));
+/// "90° (1.2 ± 0.1) < 30° (2.3 ± 0.2)": names and estimates ordered from low to high.
+fn ordering(items: &[(&str, Estimate)], unit: &str, scale: Real, digits: usize) -> String {
+    let mut sorted: Vec<(&str, Estimate)> = items.to_vec();
+    sorted.sort_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
     sorted
         .iter()
-        .map(|(n, v)| format!("{n} ({:.*}{unit})", digits, v * scale))
+        .map(|(n, e)| format!("{n} ({}{unit})", estimate_text(*e, scale, digits)))
         .collect::<Vec<_>>()
         .join(" < ")
 }
 
-/// The smallest relative gap between neighbours in value order, as a fraction of the mean.
-fn smallest_gap(values: &[Real]) -> Real {
-    let mut v = values.to_vec();
-    v.sort_by(|a, b| a.total_cmp(b));
-    let mean = v.iter().sum::<Real>() / v.len().max(1) as Real;
-    v.windows(2)
-        .map(|w| (w[1] - w[0]).abs())
-        .fold(Real::INFINITY, Real::min)
-        / mean.abs().max(1e-12)
+fn estimate_text(e: Estimate, scale: Real, digits: usize) -> String {
+    match e.se {
+        Some(se) => format!("{:.*} ± {:.*}", digits, e.mean * scale, digits, se * scale),
+        None => format!("{:.*} ± ?", digits, e.mean * scale),
+    }
 }
 
-fn pressure_noise_note(cases: &[&CaseResult]) -> String {
-    let values: Vec<Real> = cases.iter().map(|c| c.mean_pressure_pa()).collect();
-    let gap = smallest_gap(&values);
-    let se: Vec<Real> = cases.iter().filter_map(|c| c.mean_pressure_se_pa).collect();
-    if se.is_empty() {
-        return format!(
-            "The closest two means differ by {:.1} % (no error estimate: too few output rows).",
-            100.0 * gap
-        );
+/// The difference b − a in standard errors, for the evidence ("n/a" without an estimate).
+fn z_text(a: Estimate, b: Estimate) -> String {
+    match (a.se, b.se) {
+        (Some(sa), Some(sb)) if sa > 0.0 || sb > 0.0 => {
+            format!("{:+.1} SE", (b.mean - a.mean) / (sa * sa + sb * sb).sqrt())
+        }
+        (Some(_), Some(_)) => "exact".into(),
+        _ => "no SE".into(),
     }
-    let mean_se = se.iter().sum::<Real>() / se.len() as Real;
-    let mean = values.iter().sum::<Real>() / values.len() as Real;
-    let resolved = gap * mean > 2.0 * std::f64::consts::SQRT_2 * mean_se;
-    format!(
-        "The closest two means differ by {:.1} %, against a standard error of about {:.1} % per case (4 blocks of the rate window): the ordering is {}.",
-        100.0 * gap,
-        100.0 * mean_se / mean.max(1e-12),
-        if resolved { "resolved (difference > 2σ)" } else { "not resolved by this run (difference < 2σ), so it may be noise" }
-    )
 }
 
 fn missing(title: &str, what: &str) -> Finding {
     Finding {
         title: title.to_string(),
         verdict: Verdict::NotEvaluated,
+        test: String::new(),
         evidence: format!("missing case(s): {what}"),
         note: String::new(),
     }
 }
 
-/// An ordering finding: `low` must be the minimum and `high` the maximum of `items`.
+/// The fewest seeds of the cases a finding compares (for the effort text).
+fn seeds_of(cases: &[&CaseResult]) -> usize {
+    cases.iter().map(|c| c.seeds.max(1)).min().unwrap_or(1)
+}
+
+/// The note of an unresolved finding: what would resolve it.
+fn resolution_note(outcome: Outcome, seeds: usize, otherwise: String) -> String {
+    match outcome {
+        Outcome::Unresolved { effort } => {
+            let text = effort_text(effort, seeds);
+            let mut c = text.chars();
+            c.next().map_or(String::new(), |f| {
+                f.to_uppercase().collect::<String>() + c.as_str()
+            }) + "."
+        }
+        _ => otherwise,
+    }
+}
+
+const ORDERING_TEST: &str = "every pairwise difference the claim needs (the claimed lowest below each other case, the claimed highest above each other case) compared with the standard error of the difference √(SE₁² + SE₂²): reproduced if all exceed 2 SE, contradicted if one is resolved the other way (< −2 SE), else not resolved";
+
+/// An ordering finding: `low` must be below and `high` above every other of `items`.
+#[allow(clippy::too_many_arguments)]
 fn extremes_finding(
     title: &str,
-    items: &[(&str, Real)],
+    items: &[(&str, Estimate)],
     (low, high): (&str, &str),
     unit: &str,
     scale: Real,
     digits: usize,
-    note_if_wrong: String,
+    seeds: usize,
+    note_if_contradicted: String,
 ) -> Finding {
-    let min = items
-        .iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|x| x.0)
-        .unwrap_or("");
-    let max = items
-        .iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|x| x.0)
-        .unwrap_or("");
-    let ok = min == low && max == high;
-    let evidence = format!(
-        "{}; lowest: {min} (paper: {low}), highest: {max} (paper: {high})",
-        ordering(items, unit, scale, digits)
-    );
+    let find = |name: &str| items.iter().find(|x| x.0 == name).map(|x| x.1);
+    let (Some(lo), Some(hi)) = (find(low), find(high)) else {
+        return missing(title, &format!("{low} or {high}"));
+    };
+    let mut outcomes = Vec::new();
+    let mut pairs = Vec::new();
+    for (name, e) in items {
+        if *name != low {
+            outcomes.push(less(lo, *e));
+            pairs.push(format!("{name} − {low}: {}", z_text(lo, *e)));
+        }
+        if *name != high {
+            outcomes.push(less(*e, hi));
+            pairs.push(format!("{high} − {name}: {}", z_text(*e, hi)));
+        }
+    }
+    let outcome = all(&outcomes);
     Finding {
         title: title.to_string(),
-        verdict: if ok {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
+        verdict: Verdict::of(outcome),
+        test: format!("{ORDERING_TEST} (paper: lowest {low}, highest {high})"),
+        evidence: format!(
+            "{}; differences: {}",
+            ordering(items, unit, scale, digits),
+            pairs.join(", ")
+        ),
+        note: match outcome {
+            Outcome::Opposite => note_if_contradicted,
+            _ => resolution_note(outcome, seeds, String::new()),
         },
-        evidence,
-        note: note_if_wrong,
     }
 }
 
@@ -196,8 +235,7 @@ impl<'a> Cases<'a> {
 }
 
 /// The paper's findings, judged from the cases' numbers (a pure function), one judge per
-/// finding. Agreeing orderings need no explanation beyond the noise estimate, which stays
-/// useful.
+/// finding.
 pub fn verdicts(cases: &[CaseResult]) -> Vec<Finding> {
     let cases = Cases::of(cases);
     FINDING_TITLES
@@ -221,15 +259,26 @@ fn v_shaped_interface(title: &str, cases: &Cases) -> Finding {
         .min()
         .unwrap_or(0)
         .min(V_SHAPE_SNAPSHOT);
-    let depth = |c: &CaseResult, k: usize| c.v_frames.get(k).and_then(|f| f.depth_m);
-    let mm = |d: Option<Real>| d.map_or("n/a".into(), |d| format!("{:.1} mm", 1e3 * d));
+    let depth = |c: &CaseResult, k: usize| {
+        c.v_frames
+            .get(k)
+            .and_then(|f| f.depth_m.map(|d| Estimate::new(d, f.depth_se_m)))
+    };
+    let mm = |d: Option<Estimate>| {
+        d.map_or("n/a".into(), |d| format!("{} mm", estimate_text(d, 1e3, 1)))
+    };
     if inserts.is_empty() {
         return missing(title, "any case with an insert");
     }
+    let test = format!(
+        "in every insert case the sag (interface height near the wall − near the axis) exceeds {:.1} mm (one large diameter) by 2 SE (SE from the seeds): reproduced if all do, contradicted if one case is below it by 2 SE, else not resolved",
+        1e3 * V_SHAPE_MIN_DEPTH_M
+    );
     if snapshot == 0 {
         return Finding {
             title: title.to_string(),
             verdict: Verdict::NotEvaluated,
+            test,
             evidence: "no flow-pattern snapshot after t = 0 in every insert case".into(),
             note: "The run was too short for 20 % of the mass to leave every silo.".into(),
         };
@@ -246,104 +295,117 @@ fn v_shaped_interface(title: &str, cases: &Cases) -> Finding {
             )
         })
         .collect();
-    let evaluable = inserts.iter().all(|c| depth(c, snapshot).is_some());
-    let shallow: Vec<&str> = inserts
-        .iter()
-        .filter(|c| depth(c, snapshot).is_some_and(|d| d < V_SHAPE_MIN_DEPTH_M))
-        .map(|c| c.name.as_str())
-        .collect();
-    let ok = evaluable && shallow.is_empty();
     let base_text = cases
         .base
-        .and_then(|b| depth(b, snapshot).map(|d| format!("; without insert {:.1} mm", 1e3 * d)))
+        .and_then(|b| depth(b, snapshot).map(|d| format!("; without insert {}", mm(Some(d)))))
         .unwrap_or_default();
+    let evidence = format!(
+        "interface sag at snapshot {snapshot}: {}{base_text}",
+        parts.join("; ")
+    );
+    let Some(depths) = inserts
+        .iter()
+        .map(|c| depth(c, snapshot))
+        .collect::<Option<Vec<Estimate>>>()
+    else {
+        return Finding {
+            title: title.to_string(),
+            verdict: Verdict::NotEvaluated,
+            test,
+            evidence,
+            note: "Some interfaces had left the bands judged (too few particles of a layer near the axis or the wall).".into(),
+        };
+    };
+    let threshold = Estimate::exact(V_SHAPE_MIN_DEPTH_M);
+    let outcome = all(&depths
+        .iter()
+        .map(|d| less(threshold, *d))
+        .collect::<Vec<_>>());
+    let shallow: Vec<&str> = inserts
+        .iter()
+        .zip(&depths)
+        .filter(|(_, d)| less(threshold, **d) == Outcome::Opposite)
+        .map(|(c, _)| c.name.as_str())
+        .collect();
     Finding {
         title: title.to_string(),
-        verdict: if !evaluable {
-            Verdict::NotEvaluated
-        } else if ok {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
-        evidence: format!(
-            "interface sag (height near the wall − near the axis, V if ≥ {:.1} mm) at snapshot {snapshot}: {}{base_text}",
-            1e3 * V_SHAPE_MIN_DEPTH_M,
-            parts.join("; ")
+        verdict: Verdict::of(outcome),
+        test,
+        evidence,
+        note: resolution_note(
+            outcome,
+            seeds_of(&inserts),
+            if shallow.is_empty() {
+                String::new()
+            } else {
+                format!("Shallow interfaces in {}: there the bed descends nearly as a block (mass flow) at the snapshot judged; the V may need a later snapshot to develop.", shallow.join(", "))
+            },
         ),
-        note: if !evaluable {
-            "Some interfaces had left the bands judged (too few particles of a layer near the axis or the wall).".into()
-        } else if ok {
-            String::new()
-        } else {
-            format!("Shallow interfaces in {}: there the bed descends nearly as a block (mass flow) at the snapshot judged; the V may need a later snapshot to develop.", shallow.join(", "))
-        },
     }
 }
 
-/// Finding 2: Outflow rate about equal for the three angles.
+/// Finding 2: Outflow rate about equal for the three angles: an equivalence test.
 fn equal_outflow_rates(title: &str, cases: &Cases) -> Finding {
     let Some(a) = &cases.angles else {
         return missing(title, ANGLE_CASES);
     };
-    let rates: Vec<Real> = a.iter().map(|c| c.discharge_rate_particles_per_s).collect();
-    let mean = rates.iter().sum::<Real>() / 3.0;
-    let spread = (rates.iter().cloned().fold(Real::MIN, Real::max)
-        - rates.iter().cloned().fold(Real::MAX, Real::min))
-        / mean.max(1e-12);
-    let ok = spread <= EQUAL_RATE_TOLERANCE;
-    let list: Vec<String> = a
+    let rates: Vec<Estimate> = a.iter().map(|c| c.rate()).collect();
+    let mean = rates.iter().map(|r| r.mean).sum::<Real>() / 3.0;
+    let margin = EQUAL_RATE_TOLERANCE * mean;
+    let mut outcomes = Vec::new();
+    let mut pairs = Vec::new();
+    for i in 0..3 {
+        for j in i + 1..3 {
+            outcomes.push(equivalent(rates[i], rates[j], margin));
+            pairs.push(format!(
+                "{} − {}: {:+.0}",
+                ANGLE_NAMES[j],
+                ANGLE_NAMES[i],
+                rates[j].mean - rates[i].mean
+            ));
+        }
+    }
+    let outcome = all(&outcomes);
+    let list: Vec<String> = rates
         .iter()
         .zip(ANGLE_NAMES)
-        .map(|(c, n)| {
-            format!(
-                "{n}: {:.0}{} particles/s",
-                c.discharge_rate_particles_per_s,
-                c.discharge_rate_se
-                    .map_or(String::new(), |s| format!(" ± {s:.0}"))
-            )
-        })
+        .map(|(r, n)| format!("{n}: {} particles/s", estimate_text(*r, 1.0, 0)))
         .collect();
     let base_text = cases.base.map_or(String::new(), |b| {
         format!(
-            "; without insert {:.0} particles/s",
-            b.discharge_rate_particles_per_s
+            "; without insert {} particles/s",
+            estimate_text(b.rate(), 1.0, 0)
         )
     });
+    let slowest = a
+        .iter()
+        .zip(ANGLE_NAMES)
+        .min_by(|x, y| {
+            x.0.discharge_rate_particles_per_s
+                .total_cmp(&y.0.discharge_rate_particles_per_s)
+        })
+        .map_or("", |x| x.1);
     Finding {
         title: title.to_string(),
-        verdict: if ok {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
-        evidence: format!(
-            "{}{base_text}; spread (max − min)/mean = {:.1} % (about equal: ≤ {:.0} %)",
-            list.join(", "),
-            100.0 * spread,
+        verdict: Verdict::of(outcome),
+        test: format!(
+            "equivalence with a margin of {:.0} % of the mean rate ({margin:.0} particles/s), two one-sided tests per pair: reproduced if every |difference| + 2 SE < margin, contradicted if one |difference| − 2 SE > margin, else not resolved",
             100.0 * EQUAL_RATE_TOLERANCE
         ),
-        note: if ok {
-            match cases.base {
+        evidence: format!("{}{base_text}; differences {}", list.join(", "), pairs.join(", ")),
+        note: match outcome {
+            Outcome::Holds => match cases.base {
                 Some(b) => format!(
-                    "Relative to the silo without insert the three rates differ by {}: the insert changes the rate, but nearly the same for every angle.",
+                    "Relative to the silo without insert the three rates differ by {}.",
                     a.iter()
                         .map(|c| format!("{:+.0} %", 100.0 * (c.discharge_rate_particles_per_s / b.discharge_rate_particles_per_s.max(1e-12) - 1.0)))
                         .collect::<Vec<_>>()
                         .join(", ")
                 ),
                 None => String::new(),
-            }
-        } else {
-            let slowest = a
-                .iter()
-                .zip(ANGLE_NAMES)
-                .min_by(|x, y| {
-                    x.0.discharge_rate_particles_per_s
-                        .total_cmp(&y.0.discharge_rate_particles_per_s)
-                })
-                .map_or("", |x| x.1);
-            format!("The rate depends on the vertex angle here (slowest: {slowest}): the insert's lower corners are close enough to the orifice to narrow the flow feeding it.")
+            },
+            Outcome::Opposite => format!("The rate depends on the vertex angle here (slowest: {slowest}): the insert's lower corners are close enough to the orifice to narrow the flow feeding it."),
+            Outcome::Unresolved { .. } => resolution_note(outcome, seeds_of(a), String::new()),
         },
     }
 }
@@ -353,12 +415,11 @@ fn angle_low_speed_zone(title: &str, cases: &Cases) -> Finding {
     let Some(a) = &cases.angles else {
         return missing(title, ANGLE_CASES);
     };
-    let items: Vec<(&str, Real)> = a
+    let items: Vec<(&str, Estimate)> = a
         .iter()
         .zip(ANGLE_NAMES)
-        .map(|(c, n)| (n, c.low_speed_area_fraction))
+        .map(|(c, n)| (n, c.low_speed()))
         .collect();
-    let values: Vec<Real> = items.iter().map(|x| x.1).collect();
     extremes_finding(
         title,
         &items,
@@ -366,33 +427,45 @@ fn angle_low_speed_zone(title: &str, cases: &Cases) -> Finding {
         " %",
         100.0,
         1,
-        format!(
-            "The closest two fractions differ by {:.1} % of their mean; the fraction counts 0.02 m grid cells slower than 10 % of the outlet speed, so a difference of one or two cells is within its resolution.",
-            100.0 * smallest_gap(&values)
-        ),
+        seeds_of(a),
+        "The paper's ordering of the low-speed zones is reversed beyond the seed-to-seed noise; see the per-case velocity fields for where the zones differ.".into(),
     )
 }
 
-/// Finding 4: Maximum pressure at segment 10 (the three angle cases).
+/// Finding 4: Maximum pressure at segment 10 (the three angle cases): s10 above every other
+/// segment in every case.
 fn pressure_peak_at_segment_ten(title: &str, cases: &Cases) -> Finding {
     let Some(a) = &cases.angles else {
         return missing(title, ANGLE_CASES);
     };
     let last = a[0].segment_pressure_pa.len();
-    let ok = a.iter().all(|c| c.max_segment() == last && last > 0);
-    let list: Vec<String> = a
-        .iter()
-        .zip(ANGLE_NAMES)
-        .map(|(c, n)| {
-            let p = &c.segment_pressure_pa;
-            format!(
-                "{n}: s{} ({:.1} Pa; s{last} {:.1} Pa)",
-                c.max_segment(),
-                p.get(c.max_segment().max(1) - 1).copied().unwrap_or(0.0),
-                p.last().copied().unwrap_or(0.0)
-            )
-        })
-        .collect();
+    if last == 0 || a.iter().any(|c| c.segment_pressure_pa.len() != last) {
+        return missing(title, "segment pressures");
+    }
+    let mut outcomes = Vec::new();
+    let mut list = Vec::new();
+    for (c, n) in a.iter().zip(ANGLE_NAMES) {
+        let top = c.segment(last - 1);
+        let mut closest: Option<(usize, Real)> = None;
+        for k in 0..last - 1 {
+            outcomes.push(less(c.segment(k), top));
+            let gap = top.mean - c.segment(k).mean;
+            if closest.is_none_or(|(_, g)| gap < g) {
+                closest = Some((k, gap));
+            }
+        }
+        let (k, _) = closest.unwrap_or((0, 0.0));
+        list.push(format!(
+            "{n}: max s{}, s{last} {} Pa, closest s{} {} Pa (s{last} − s{}: {})",
+            c.max_segment(),
+            estimate_text(top, 1.0, 1),
+            k + 1,
+            estimate_text(c.segment(k), 1.0, 1),
+            k + 1,
+            z_text(c.segment(k), top)
+        ));
+    }
+    let outcome = all(&outcomes);
     let others: Vec<String> = cases
         .all
         .iter()
@@ -401,24 +474,21 @@ fn pressure_peak_at_segment_ten(title: &str, cases: &Cases) -> Finding {
         .collect();
     Finding {
         title: title.to_string(),
-        verdict: if ok {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        verdict: Verdict::of(outcome),
+        test: format!("in each angle case, s{last} above every other segment by more than {RESOLVING_Z} SE of the difference: reproduced if all are, contradicted if one segment is above s{last} by 2 SE, else not resolved"),
         evidence: format!(
-            "segment of maximum mean pressure: {} (other cases: {})",
-            list.join(", "),
+            "{} (other cases: {})",
+            list.join("; "),
             if others.is_empty() {
                 "none".into()
             } else {
                 others.join(", ")
             }
         ),
-        note: if ok {
-            "s10 carries the weight of the bin above the hopper–bin junction (the switch stress of a hopper).".into()
-        } else {
-            "The peak sits lower on the hopper wall: in this run the load reaching the upper hopper is carried partly by the bin walls (Janssen) and the insert, and the segment pressures near the junction are averaged over fewer contacts.".into()
+        note: match outcome {
+            Outcome::Holds => "s10 carries the weight of the bin above the hopper–bin junction (the switch stress of a hopper).".into(),
+            Outcome::Opposite => "The peak sits lower on the hopper wall: the load reaching the upper hopper is carried partly by the bin walls (Janssen) and the insert.".into(),
+            Outcome::Unresolved { .. } => resolution_note(outcome, seeds_of(a), String::new()),
         },
     }
 }
@@ -428,10 +498,10 @@ fn angle_mean_pressure(title: &str, cases: &Cases) -> Finding {
     let Some(a) = &cases.angles else {
         return missing(title, ANGLE_CASES);
     };
-    let items: Vec<(&str, Real)> = a
+    let items: Vec<(&str, Estimate)> = a
         .iter()
         .zip(ANGLE_NAMES)
-        .map(|(c, n)| (n, c.mean_pressure_pa()))
+        .map(|(c, n)| (n, c.mean_pressure()))
         .collect();
     extremes_finding(
         title,
@@ -440,7 +510,8 @@ fn angle_mean_pressure(title: &str, cases: &Cases) -> Finding {
         " Pa",
         1.0,
         1,
-        pressure_noise_note(a),
+        seeds_of(a),
+        "The ordering of the mean wall pressures is resolved the other way.".into(),
     )
 }
 
@@ -449,12 +520,11 @@ fn level_low_speed_zone(title: &str, cases: &Cases) -> Finding {
     let Some(l) = &cases.levels else {
         return missing(title, LEVEL_CASES);
     };
-    let items: Vec<(&str, Real)> = l
+    let items: Vec<(&str, Estimate)> = l
         .iter()
         .zip(LEVEL_NAMES)
-        .map(|(c, n)| (n, c.low_speed_area_fraction))
+        .map(|(c, n)| (n, c.low_speed()))
         .collect();
-    let values: Vec<Real> = items.iter().map(|x| x.1).collect();
     extremes_finding(
         title,
         &items,
@@ -462,10 +532,8 @@ fn level_low_speed_zone(title: &str, cases: &Cases) -> Finding {
         " %",
         100.0,
         1,
-        format!(
-            "The closest two fractions differ by {:.1} % of their mean; a difference of one or two 0.02 m grid cells is within the measure's resolution.",
-            100.0 * smallest_gap(&values)
-        ),
+        seeds_of(l),
+        "The paper's ordering of the low-speed zones over the levels is reversed beyond the seed-to-seed noise.".into(),
     )
 }
 
@@ -474,10 +542,10 @@ fn level_pressure(title: &str, cases: &Cases) -> Finding {
     let Some(l) = &cases.levels else {
         return missing(title, LEVEL_CASES);
     };
-    let items: Vec<(&str, Real)> = l
+    let items: Vec<(&str, Estimate)> = l
         .iter()
         .zip(LEVEL_NAMES)
-        .map(|(c, n)| (n, c.mean_pressure_pa()))
+        .map(|(c, n)| (n, c.mean_pressure()))
         .collect();
     extremes_finding(
         title,
@@ -486,6 +554,7 @@ fn level_pressure(title: &str, cases: &Cases) -> Finding {
         " Pa",
         1.0,
         1,
-        pressure_noise_note(l),
+        seeds_of(l),
+        "The ordering of the mean wall pressures over the levels is resolved the other way.".into(),
     )
 }

@@ -9,6 +9,7 @@ pub mod python;
 pub mod scratch;
 #[cfg(any(feature = "ros", feature = "record"))]
 pub mod synthetic;
+pub mod synthetic_cases;
 
 use silo_dem::materials::{MaterialTable, NormalDamping, PairLaw};
 use silo_dem::particles::{ParticleSet, ParticleSpec};
