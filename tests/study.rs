@@ -131,6 +131,42 @@ fn seeds_combine_into_means_with_standard_errors() {
 }
 
 #[test]
+fn the_report_shows_whether_the_low_speed_ordering_depends_on_grid_and_threshold() {
+    let study = |cases: Vec<CaseResult>| StudyResult {
+        quick: false,
+        duration_s: None,
+        jobs: 2,
+        seeds: SEEDS,
+        wall_seconds: 1.0,
+        beverloo_rate_particles_per_s: 800.0,
+        findings: verdicts(&cases),
+        cases,
+    };
+    let report = report_markdown(&study(paper_like()));
+    assert!(
+        report.contains("Low-speed zone: how the choices change it"),
+        "{report}"
+    );
+    assert!(report.contains("(θ = 90° lowest, θ = 30° highest) hold in 9 of 9 choices"));
+    assert!(report.contains("(D lowest, A highest) hold in 9 of 9 choices"));
+    // θ = 90° the largest on the coarse grid only: 3 choices of 9 break the ordering.
+    let mut cases = paper_like();
+    let z = by_name(&mut cases, "theta90")
+        .low_speed_zone
+        .as_mut()
+        .unwrap();
+    z.fractions[2] = vec![0.9, 0.9, 0.9];
+    let report = report_markdown(&study(cases));
+    assert!(report.contains("(θ = 90° lowest, θ = 30° highest) hold in 6 of 9 choices"));
+    assert!(
+        report.contains(
+            "| 0.04 | 10 % | 25.0 | 20.0 | 90.0 | θ = 60° < θ = 30° < θ = 90° | do not hold |"
+        ),
+        "{report}"
+    );
+}
+
+#[test]
 fn an_unresolved_finding_says_how_many_seeds_would_resolve_it() {
     let mut cases = paper_like();
     // θ = 30° 1 Pa below θ = 60° (± 1 Pa each): 0.71 SE, (2 / 0.71)² = 8× the averaging.
@@ -182,6 +218,22 @@ fn finding_lines(report: &str) -> Vec<&str> {
                 .unwrap_or_else(|| panic!("no line for {t}"))
         })
         .collect()
+}
+
+#[test]
+fn too_many_seeds_are_refused_with_the_flag_and_its_range() {
+    let out = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
+        .args(["study", "paper", "--seeds", "65", "--out"])
+        .arg(concat!(env!("CARGO_TARGET_TMPDIR"), "/study_never_written"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains("--seeds") && stderr.contains("0..=64"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -23,8 +23,9 @@ pub struct StudyArgs {
     pub jobs: usize,
     /// Independent fills (seeds) per case; means with standard errors over them
     /// (0 = 2, 1 with --quick).
-    #[arg(long, default_value_t = 0)]
-    pub seeds: usize,
+    #[arg(long, default_value_t = 0,
+          value_parser = clap::value_parser!(u64).range(0..=silo_dem::study::MAX_SEEDS as u64))]
+    pub seeds: u64,
 }
 
 pub fn run(args: StudyArgs) -> Result<()> {
@@ -41,7 +42,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         cases_dir,
         quick,
         jobs,
-        seeds,
+        seeds: seeds as usize,
     };
     #[cfg(any(feature = "record", feature = "ros"))]
     silo_dem::interrupt::install()?;

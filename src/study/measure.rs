@@ -10,6 +10,7 @@ use crate::config::Config;
 use crate::math::Real;
 use crate::report::output::ParticleFrame;
 
+use super::low_speed_zone::LowSpeedZone;
 use super::significance::Estimate;
 use super::{io_error, StudyError};
 
@@ -31,6 +32,9 @@ pub struct CaseRecord {
     /// Stopped by SIGINT/SIGTERM: a partial case, run again on resume.
     #[serde(default)]
     pub interrupted: bool,
+    /// The study's low-speed zone ([`super::low_speed_zone`]); `None` in records of older runs.
+    #[serde(default)]
+    pub low_speed_zone: Option<LowSpeedZone>,
 }
 
 /// The V-shape proxy at one flow-pattern snapshot.
@@ -142,6 +146,11 @@ pub struct CaseResult {
     /// Standard error of the low-speed fraction over the seeds (`None`: one seed).
     #[serde(default)]
     pub low_speed_area_fraction_se: Option<Real>,
+    /// The robust low-speed measure behind `low_speed_area_fraction` (its sensitivity table
+    /// averaged over the seeds, the cell map of the first seed); `None`: summary.json's
+    /// simple measure was used.
+    #[serde(default)]
+    pub low_speed_zone: Option<LowSpeedZone>,
     /// Mean normal pressure per hopper segment, mean of both walls, s1 at the outlet.
     pub segment_pressure_pa: Vec<Real>,
     /// Standard error per segment (empty: no estimate), like `mean_pressure_se_pa`.
@@ -269,8 +278,13 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
         time_to_empty_s: summary["time_to_empty_s"].as_f64(),
         simulated_discharge_s: num(&summary["simulated_discharge_s"]),
         discharged_particles: summary["discharged_particles"].as_u64().unwrap_or(0),
-        low_speed_area_fraction: num(&summary["low_speed_area_fraction"]),
+        low_speed_area_fraction: record
+            .low_speed_zone
+            .as_ref()
+            .and_then(|z| z.reference())
+            .unwrap_or_else(|| num(&summary["low_speed_area_fraction"])),
         low_speed_area_fraction_se: None,
+        low_speed_zone: record.low_speed_zone.clone(),
         segment_pressure_pa,
         segment_pressure_se_pa: errors.segments,
         mean_pressure_se_pa: errors.mean_pressure,

@@ -17,6 +17,8 @@
 
 mod cases;
 mod install;
+mod low_speed_figure;
+pub mod low_speed_zone;
 mod measure;
 mod replicates;
 mod report;
@@ -35,6 +37,7 @@ use crate::simulate::SimulateError;
 
 pub use cases::{load_cases, CaseSpec};
 pub use install::{install_insert, shared_fill_config};
+pub use low_speed_zone::{LowSpeedSampler, LowSpeedZone};
 pub use measure::{beverloo_rate, read_case, v_depth, CaseRecord, CaseResult, VFrame};
 pub use replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 pub use report::{report_markdown, FIGURES};

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use crate::math::Real;
 
+use super::low_speed_zone::LowSpeedZone;
 use super::significance::{combine, Estimate};
 use super::{CaseResult, CaseSpec, VFrame};
 
@@ -62,6 +63,24 @@ pub fn seed_runs(cases: &[CaseSpec], seeds: usize, out_dir: &Path) -> Vec<SeedRu
 fn mean(values: impl Iterator<Item = Real>) -> Real {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     sum / n.max(1) as Real
+}
+
+/// The sensitivity table averaged over the seeds (every seed must have one); the first
+/// seed's cell map.
+fn mean_zone(per_seed: &[CaseResult]) -> Option<LowSpeedZone> {
+    let zones: Vec<&LowSpeedZone> = per_seed
+        .iter()
+        .map(|c| c.low_speed_zone.as_ref())
+        .collect::<Option<_>>()?;
+    let mut out = zones[0].clone();
+    for (g, row) in out.fractions.iter_mut().enumerate() {
+        for (t, v) in row.iter_mut().enumerate() {
+            *v = mean(zones.iter().map(|z| z.fractions[g][t]));
+        }
+    }
+    out.samples = zones.iter().map(|z| z.samples).sum();
+    out.mean_outlet_speed_m_per_s = mean(zones.iter().map(|z| z.mean_outlet_speed_m_per_s));
+    Some(out)
 }
 
 /// One case's results over its seeds: means, and standard errors that combine the seed
@@ -136,6 +155,7 @@ pub fn combine_seeds(per_seed: &[CaseResult]) -> Option<CaseResult> {
         discharged_particles: round(&|c| c.discharged_particles),
         low_speed_area_fraction: low.mean,
         low_speed_area_fraction_se: low.se,
+        low_speed_zone: mean_zone(per_seed),
         segment_pressure_pa: segment.iter().map(|e| e.mean).collect(),
         segment_pressure_se_pa: segment
             .iter()

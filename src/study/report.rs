@@ -5,17 +5,22 @@ use std::path::Path;
 use crate::math::Real;
 use crate::report::{BarChart, LineChart};
 
+use super::low_speed_figure::low_speed_cells_png;
+use super::low_speed_zone::{
+    LowSpeedZone, GRIDS_M, MIN_CELL_SAMPLES, MIN_OCCUPANCY, REFERENCE, THRESHOLDS,
+};
 use super::verdicts::{angle_case, baseline, level_case};
 use super::{
     io_error, CaseResult, StudyError, StudyResult, Verdict, FULL_MAX_DISCHARGE_S, INSTALL_SETTLE_S,
 };
 
 /// File names of the cross-case figures.
-pub const FIGURES: [&str; 4] = [
+pub const FIGURES: [&str; 5] = [
     "pressure_profile_angles.png",
     "pressure_profile_levels.png",
     "discharge_rate.png",
     "low_speed_zone.png",
+    "low_speed_cells.png",
 ];
 
 /// ASCII label for the figures (the bitmap font has no θ or °).
@@ -93,7 +98,89 @@ pub(super) fn write_figures(dir: &Path, study: &StudyResult) -> Result<(), Study
             .map(|c| 100.0 * c.low_speed_area_fraction)
             .collect(),
     )?;
+    let panels: Vec<(String, &LowSpeedZone)> = cases
+        .iter()
+        .filter_map(|c| c.low_speed_zone.as_ref().map(|z| (short_label(c), z)))
+        .collect();
+    let path = dir.join(FIGURES[4]);
+    low_speed_cells_png(&path, &panels).map_err(io_error(&path))?;
     Ok(())
+}
+
+/// The sensitivity table of one group of cases (names, cases, the paper's lowest and highest).
+fn sensitivity_table(s: &mut String, members: &[(&str, &CaseResult)], (low, high): (&str, &str)) {
+    let zones: Option<Vec<&LowSpeedZone>> = members
+        .iter()
+        .map(|(_, c)| c.low_speed_zone.as_ref())
+        .collect();
+    let Some(zones) = zones else {
+        s.push_str("(a case of this group has no low-speed measure)\n\n");
+        return;
+    };
+    s.push_str("| grid (m) | threshold |");
+    for (n, _) in members {
+        s.push_str(&format!(" {n} (%) |"));
+    }
+    s.push_str(" order, low → high | paper's lowest and highest |\n|---|---|");
+    for _ in members {
+        s.push_str("---|");
+    }
+    s.push_str("---|---|\n");
+    let mut agree = 0;
+    for (g, grid) in GRIDS_M.iter().enumerate() {
+        for (t, threshold) in THRESHOLDS.iter().enumerate() {
+            let values: Vec<Real> = zones.iter().map(|z| z.fractions[g][t]).collect();
+            let mut order: Vec<(usize, Real)> = values.iter().copied().enumerate().collect();
+            order.sort_by(|a, b| a.1.total_cmp(&b.1));
+            let names: Vec<&str> = order.iter().map(|(i, _)| members[*i].0).collect();
+            let holds = names.first() == Some(&low) && names.last() == Some(&high);
+            agree += usize::from(holds);
+            let mark = if (g, t) == REFERENCE {
+                " (reference)"
+            } else {
+                ""
+            };
+            s.push_str(&format!("| {grid:.2} | {:.0} %{mark} |", 100.0 * threshold));
+            for v in &values {
+                s.push_str(&format!(" {:.1} |", 100.0 * v));
+            }
+            s.push_str(&format!(
+                " {} | {} |\n",
+                names.join(" < "),
+                if holds { "hold" } else { "do not hold" }
+            ));
+        }
+    }
+    s.push_str(&format!(
+        "\nThe paper's extremes ({low} lowest, {high} highest) hold in {agree} of {} choices.\n\n",
+        GRIDS_M.len() * THRESHOLDS.len()
+    ));
+}
+
+/// `REPORT.md`'s section on the low-speed measure's choices.
+fn low_speed_sensitivity(s: &mut String, cases: &[CaseResult]) {
+    s.push_str("## Low-speed zone: how the choices change it\n\n");
+    s.push_str(&format!(
+        "Share of the counted cells slower than the threshold × the mean outlet speed, over the steady window, per grid and threshold (means over the seeds). A cell is counted when it averaged at least {MIN_CELL_SAMPLES} particle velocities and held material in at least {:.0} % of the window's samples (the region that holds material for the whole window; the stray sphere above the free surface and the descending surface are outside it). The verdicts use the reference choice. Cell maps side by side: [low_speed_cells.png](low_speed_cells.png).\n\n",
+        100.0 * MIN_OCCUPANCY
+    ));
+    let angles: Vec<(&str, &CaseResult)> =
+        [(30.0, "θ = 30°"), (60.0, "θ = 60°"), (90.0, "θ = 90°")]
+            .iter()
+            .filter_map(|&(a, n)| angle_case(cases, a).map(|c| (n, c)))
+            .collect();
+    if angles.len() == 3 {
+        s.push_str("Vertex angle (insert at 0.06 m):\n\n");
+        sensitivity_table(s, &angles, ("θ = 90°", "θ = 30°"));
+    }
+    let levels: Vec<(&str, &CaseResult)> = [(0.04, "A"), (0.06, "B"), (0.08, "C"), (0.10, "D")]
+        .iter()
+        .filter_map(|&(h, n)| level_case(cases, h).map(|c| (n, c)))
+        .collect();
+    if levels.len() == 4 {
+        s.push_str("Insert level (θ = 60°):\n\n");
+        sensitivity_table(s, &levels, ("D", "A"));
+    }
 }
 
 /// `REPORT.md` from the study's numbers.
@@ -139,7 +226,7 @@ pub fn report_markdown(study: &StudyResult) -> String {
     ));
     s.push_str("## Method\n\n");
     s.push_str(&format!(
-        "One fill without an insert is shared by all cases (same seed, same bed). For each case the insert is put into that settled bed: the particles overlapping the insert are taken out (column *removed*) and the bed settles {INSTALL_SETTLE_S} s with the outlet closed before the plug is removed. The colour layers are re-tagged by height after that settling. Pressures are the mean normal force per hopper segment over the rate window divided by the segment area (segment length × slab depth), averaged over both walls. The low-speed zone is the share of the filled 0.02 m grid cells whose mean speed is below 10 % of the mean outlet speed.\n\n"
+        "One fill without an insert is shared by all cases (same seed, same bed). For each case the insert is put into that settled bed: the particles overlapping the insert are taken out (column *removed*) and the bed settles {INSTALL_SETTLE_S} s with the outlet closed before the plug is removed. The colour layers are re-tagged by height after that settling. Pressures are the mean normal force per hopper segment over the rate window divided by the segment area (segment length × slab depth), averaged over both walls. The low-speed zone is the share of the counted 0.02 m grid cells whose mean speed over the steady window is below 10 % of the mean outlet speed (counted: enough samples, and material for the whole window; see the sensitivity section).\n\n"
     ));
     s.push_str("**V-shape proxy.** At each flow-pattern snapshot, for every colour interface that started in the bin, the interface height (the split that best separates the lower from the upper layers) is found in a band around the axis (|x| < 0.05 m) and in bands near the walls (0.13 m < |x| < 0.19 m); the proxy is the mean of (height near the wall − height near the axis). A V has a positive proxy; the finding needs at least one large particle diameter (7.5 mm) at the snapshot at 40 % discharged (or the latest snapshot that every insert case reached in a shorter run); the same snapshot is judged in every case.\n\n");
     s.push_str("## Cases\n\n");
@@ -200,7 +287,9 @@ pub fn report_markdown(study: &StudyResult) -> String {
             .collect::<Vec<_>>()
             .join("; "),
     );
-    s.push_str(".\n\n## The paper's findings\n\n");
+    s.push_str(".\n\n");
+    low_speed_sensitivity(&mut s, cases);
+    s.push_str("## The paper's findings\n\n");
     s.push_str(&format!("Each finding is a claim about means of the cases, decided by the test stated under it: **reproduced** when every difference the claim needs is resolved ({}), **contradicted** when one is resolved the other way, **not resolved** when the noise hides it (with the averaging that would resolve it, from the measured variance). Standard errors: batch means (4 blocks of the rate window) inside a run, and the spread of the seeds when there are several (`--seeds`).\n\n", "difference > 2 standard errors of the difference, or for finding 2 an equivalence test with a stated margin"));
     for (k, f) in study.findings.iter().enumerate() {
         s.push_str(&format!(

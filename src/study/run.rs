@@ -19,8 +19,8 @@ use super::replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SE
 use super::report::write_figures;
 use super::{
     beverloo_rate, io_error, load_cases, read_case, report_markdown, shared_fill_config, v_depth,
-    verdicts, CaseRecord, CaseResult, Finding, StudyError, VFrame, FULL_MAX_DISCHARGE_S,
-    INSTALL_SETTLE_S, QUICK_DISCHARGE_S, QUICK_PARTICLES,
+    verdicts, CaseRecord, CaseResult, Finding, LowSpeedSampler, StudyError, VFrame,
+    FULL_MAX_DISCHARGE_S, INSTALL_SETTLE_S, QUICK_DISCHARGE_S, QUICK_PARTICLES,
 };
 
 /// How the study runs.
@@ -94,6 +94,8 @@ fn run_case(
         if let Ok(record) = serde_json::from_str::<CaseRecord>(&text) {
             if record.physics == physics
                 && !record.interrupted
+                // A record from before the study's low-speed measure would mix two measures.
+                && record.low_speed_zone.is_some()
                 && record.duration_s == duration
                 && record.quick == options.quick
             {
@@ -118,6 +120,9 @@ fn run_case(
     let layout = crate::scenario::silo::SiloLayout::new(&run_config);
     let layers = run_config.fill.colour_layers as usize;
     let mut v_frames: Vec<VFrame> = Vec::new();
+    // The window's sampler, and the whole run's for a run that never reaches the window.
+    let mut zone_window = LowSpeedSampler::new(layout.width, layout.height);
+    let mut zone_all = zone_window.clone();
     let mut last_log = Instant::now();
     let sim_options = SimulateOptions {
         duration,
@@ -145,6 +150,11 @@ fn run_case(
                 interfaces,
             });
         }
+        let discharged = run.discharged_fraction();
+        if run.silo.config.discharge.recirculate || (0.15..=0.60).contains(&discharged) {
+            zone_window.sample(&run.silo);
+        }
+        zone_all.sample(&run.silo);
         let t = run.silo.discharge_time();
         let fraction = match duration {
             Some(d) => t / d,
@@ -180,6 +190,11 @@ fn run_case(
         case_wall_seconds: clock.elapsed().as_secs_f64(),
         threads: summary.threads,
         interrupted: summary.interrupted,
+        low_speed_zone: Some(if zone_window.samples() > 0 {
+            zone_window.result()
+        } else {
+            zone_all.result()
+        }),
     };
     std::fs::write(
         &record_path,

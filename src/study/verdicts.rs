@@ -167,7 +167,8 @@ fn extremes_finding(
             outcomes.push(less(lo, *e));
             pairs.push(format!("{name} − {low}: {}", z_text(lo, *e)));
         }
-        if *name != high {
+        // The pair (low, high) is already in from the branch above.
+        if *name != high && *name != low {
             outcomes.push(less(*e, hi));
             pairs.push(format!("{high} − {name}: {}", z_text(*e, hi)));
         }

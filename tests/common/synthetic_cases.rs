@@ -2,7 +2,8 @@
 //! standard errors, so a test can move one number (or one error) and watch a verdict change.
 #![allow(dead_code)]
 
-use silo_dem::study::{CaseResult, VFrame};
+use silo_dem::study::low_speed_zone::{CELL_FLOWING, CELL_LOW_SPEED, CELL_NOT_COUNTED};
+use silo_dem::study::{CaseResult, LowSpeedZone, VFrame};
 
 /// Seeds the synthetic cases stand for.
 pub const SEEDS: usize = 3;
@@ -18,6 +19,27 @@ pub fn frames(depth_mm: f64, se_mm: f64) -> Vec<VFrame> {
             interfaces: 3,
         })
         .collect()
+}
+
+/// A low-speed measure whose reference share is `fraction`, half of it at the 5 % threshold
+/// and twice it at 20 %, on every grid; a 4 × 4 map with one low-speed cell.
+pub fn zone(fraction: f64) -> LowSpeedZone {
+    LowSpeedZone {
+        fractions: vec![vec![0.5 * fraction, fraction, 2.0 * fraction]; 3],
+        counted_cells: vec![400, 100, 25],
+        samples: 30,
+        mean_outlet_speed_m_per_s: 0.9,
+        map: (0..16)
+            .map(|k| match k {
+                0 => CELL_LOW_SPEED,
+                12..=15 => CELL_NOT_COUNTED,
+                _ => CELL_FLOWING,
+            })
+            .collect(),
+        map_nx: 4,
+        map_nz: 4,
+        map_cell_m: 0.02,
+    }
 }
 
 /// A case with a rising pressure profile whose mean is `pressure` (so s10 is the maximum);
@@ -45,6 +67,7 @@ pub fn case(
         discharged_particles: 4000,
         low_speed_area_fraction: low_speed,
         low_speed_area_fraction_se: Some(0.01),
+        low_speed_zone: Some(zone(low_speed)),
         segment_pressure_pa: (1..=10).map(|k| pressure * k as f64 / 5.5).collect(),
         segment_pressure_se_pa: vec![1.0; 10],
         mean_pressure_se_pa: Some(1.0),

@@ -1,0 +1,81 @@
+//! `low_speed_cells.png`: the reference low-speed cells of every case side by side (the
+//! counted region grey, the low-speed cells dark red, cells not counted white), so that where
+//! the zones differ (above the insert, in the hopper corners, near the walls) can be seen.
+
+use std::path::Path;
+
+use crate::report::{Canvas, HAlign, Rgb, TextStyle, VAlign};
+
+use super::low_speed_zone::{
+    LowSpeedZone, CELL_FLOWING, CELL_LOW_SPEED, GRIDS_M, REFERENCE, THRESHOLDS,
+};
+
+const CELL_PX: u32 = 8;
+const GAP_PX: u32 = 24;
+const TOP_PX: u32 = 60;
+const BOTTOM_PX: u32 = 40;
+const LOW: Rgb = Rgb(160, 20, 30);
+const FLOWING: Rgb = Rgb(200, 200, 200);
+
+/// Draws the panels (label, zone) left to right.
+pub fn low_speed_cells_png(path: &Path, panels: &[(String, &LowSpeedZone)]) -> std::io::Result<()> {
+    let nx = panels.iter().map(|p| p.1.map_nx).max().unwrap_or(1).max(1) as u32;
+    let nz = panels.iter().map(|p| p.1.map_nz).max().unwrap_or(1).max(1) as u32;
+    let panel_w = nx * CELL_PX;
+    let width = GAP_PX + panels.len().max(1) as u32 * (panel_w + GAP_PX);
+    let height = TOP_PX + nz * CELL_PX + BOTTOM_PX;
+    let mut canvas = Canvas::new(width, height, Rgb::WHITE);
+    let ink = TextStyle::new(2, Rgb::BLACK);
+    canvas.text(
+        GAP_PX as f64,
+        8.0,
+        &format!(
+            "low-speed cells (< {:.0} % of outlet speed, {:.2} m grid; red), counted region grey",
+            100.0 * THRESHOLDS[REFERENCE.1],
+            GRIDS_M[REFERENCE.0]
+        ),
+        &ink,
+    );
+    for (k, (label, zone)) in panels.iter().enumerate() {
+        let x0 = GAP_PX + k as u32 * (panel_w + GAP_PX);
+        let bottom = TOP_PX + nz * CELL_PX;
+        for iz in 0..zone.map_nz {
+            for ix in 0..zone.map_nx {
+                let color = match zone.map[iz * zone.map_nx + ix] {
+                    CELL_LOW_SPEED => LOW,
+                    CELL_FLOWING => FLOWING,
+                    _ => continue,
+                };
+                canvas.fill_rect(
+                    (x0 + ix as u32 * CELL_PX) as f64,
+                    (bottom - (iz as u32 + 1) * CELL_PX) as f64,
+                    CELL_PX as f64,
+                    CELL_PX as f64,
+                    color,
+                );
+            }
+        }
+        canvas.rect_outline(
+            x0 as f64,
+            TOP_PX as f64,
+            (zone.map_nx as u32 * CELL_PX) as f64,
+            (nz * CELL_PX) as f64,
+            1.0,
+            Rgb::GREY,
+        );
+        let centre = x0 as f64 + 0.5 * panel_w as f64;
+        canvas.text(
+            centre,
+            (TOP_PX - 6) as f64,
+            label,
+            &TextStyle::new(1, Rgb::BLACK).align(HAlign::Centre, VAlign::Bottom),
+        );
+        canvas.text(
+            centre,
+            (bottom + 6) as f64,
+            &format!("{:.1} %", 100.0 * zone.reference().unwrap_or(0.0)),
+            &TextStyle::new(2, Rgb::BLACK).align(HAlign::Centre, VAlign::Top),
+        );
+    }
+    canvas.save_png(path)
+}
