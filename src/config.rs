@@ -11,9 +11,11 @@ pub use crate::silo_geometry::Apex;
 
 mod live_schedule;
 mod pair_law;
+mod preset;
 mod silo_geometry;
 
 pub use live_schedule::LiveSchedule;
+pub use preset::{Preset, PresetBase, LIVE_STEPS_PER_COLLISION, LIVE_STIFFNESS_FACTOR};
 
 /// Planar slab (as LAMMPS `enforce2d`) or a cylindrical silo with a conical hopper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -329,6 +331,11 @@ pub struct Config {
     pub insert: InsertConfig,
     pub particles: ParticlesConfig,
     pub contact: ContactConfig,
+    /// `paper` (as configured) or `live` (softened for real time, [`Preset`]); read-only.
+    pub preset: Preset,
+    /// Set by softening ([`Config::softened`]): what the fill is made with. Not a key.
+    #[serde(skip)]
+    pub preset_base: Option<PresetBase>,
     pub time_step_s: f64,
     pub gravity_m_per_s2: f64,
     pub solver: SolverConfig,
@@ -356,6 +363,8 @@ impl Default for Config {
             insert: InsertConfig::default(),
             particles: ParticlesConfig::default(),
             contact: ContactConfig::default(),
+            preset: Preset::Paper,
+            preset_base: None,
             time_step_s: 5.2711e-6,
             gravity_m_per_s2: 9.81,
             solver: SolverConfig::default(),
@@ -772,6 +781,11 @@ const KEY_SPECS: &[KeySpec] = &[
         Some((0.01, 1.0)),
         false,
     ),
+    choice(
+        "preset",
+        "paper: contacts as configured; live: stiffness softened by a validated factor, restitution kept, dt a fixed fraction of t_c (docs/preset_live.md)",
+        &["paper", "live"],
+    ),
     spec(
         "time_step_s",
         "integration time step, s (refused above t_c/10)",
@@ -1106,10 +1120,13 @@ impl Config {
         *lookup_mut(&mut json, key).ok_or_else(|| ConfigError::UnknownKey {
             key: key.to_string(),
         })? = value.to_json();
+        let preset_base = self.preset_base.clone();
         *self = serde_json::from_value(json).map_err(|e| ConfigError::Parse {
             what: key.to_string(),
             message: e.to_string(),
         })?;
+        // Not a key, so not in the JSON: carried over.
+        self.preset_base = preset_base;
         Ok(())
     }
 

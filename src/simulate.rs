@@ -114,6 +114,8 @@ pub struct Summary {
     pub wall_seconds: Real,
     pub ns_per_particle_step: Real,
     pub real_time_factor: Real,
+    /// The `preset` the run used (its contact values are in `config`).
+    pub preset: crate::config::Preset,
     pub threads: usize,
     pub stage_seconds: Vec<(String, Real)>,
     /// Cylindrical silo only: the particle size scale factor (`particles.size_scale`, every
@@ -483,6 +485,7 @@ impl Run {
             } else {
                 0.0
             },
+            preset: silo.config.preset,
             threads: silo.world.threads(),
             stage_seconds: silo
                 .world

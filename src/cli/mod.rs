@@ -31,6 +31,9 @@ pub struct ConfigArgs {
     /// Override one key, e.g. --set insert.vertex_angle_deg=90 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// paper (default) or live: the config key `preset` (docs/preset_live.md).
+    #[arg(long, value_name = "PRESET")]
+    pub preset: Option<String>,
 }
 
 impl ConfigArgs {
@@ -39,13 +42,19 @@ impl ConfigArgs {
             Some(path) => Config::from_yaml_file(path)?,
             None => Config::paper(),
         };
-        for assignment in &self.set {
+        for assignment in &self.assignments() {
             config
                 .apply_override(assignment)
                 .with_context(|| format!("--set {assignment}"))?;
         }
         config.validate()?;
         Ok(config)
+    }
+
+    /// `--preset` as `preset=...`, then every `--set`.
+    pub fn assignments(&self) -> Vec<String> {
+        let preset = self.preset.iter().map(|p| format!("preset={p}"));
+        preset.chain(self.set.iter().cloned()).collect()
     }
 }
 

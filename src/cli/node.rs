@@ -43,8 +43,8 @@ pub fn run(args: NodeCommandArgs) -> Result<()> {
         ros_args,
     } = args;
     let args = silo_dem::ros::app::NodeArgs {
+        set: config.assignments(),
         config: config.config,
-        set: config.set,
         lock_parameters,
         lifecycle,
         service_mapping: service_mapping.parse()?,

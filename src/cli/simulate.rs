@@ -48,7 +48,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         shm_service,
         record,
     } = args;
-    let mut config = config.resolve()?;
+    let mut config = config.resolve()?.with_preset_applied()?;
     if let Some(threads) = threads {
         // The same range check as the key solver.threads.
         config
@@ -97,7 +97,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     )?;
     recording::finish(recorder, tap.as_ref(), &summary)?;
     println!(
-        "discharged {} of {} particles in {:.2} s: {:.1} particles/s ({:.4} kg/s, {}); low-speed zone {:.1} %; {:.1} ns/particle-step, real-time factor {:.4}",
+        "discharged {} of {} particles in {:.2} s: {:.1} particles/s ({:.4} kg/s, {}); low-speed zone {:.1} %; {:.1} ns/particle-step, real-time factor {:.4} (preset {})",
         summary.discharged_particles,
         summary.initial_particles,
         summary.simulated_discharge_s,
@@ -106,7 +106,8 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         summary.rate_window,
         100.0 * summary.low_speed_area_fraction,
         summary.ns_per_particle_step,
-        summary.real_time_factor
+        summary.real_time_factor,
+        summary.preset
     );
     println!("outputs in {}", out.display());
     super::exit_if_interrupted();

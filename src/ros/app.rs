@@ -276,6 +276,8 @@ pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
     }
     let mut config = node_config(args)?;
     let node_parameters = ros.apply(&mut config)?;
+    // After every -p and params file: the parameters the node serves are the solver's values.
+    let config = config.with_preset_applied()?;
     let mut options = RosNodeOptions::from_ros_args(&ros, &node_parameters);
     options.service_mapping = args.service_mapping;
     options.lifecycle = config.lifecycle;

@@ -7,6 +7,7 @@
 //! [`RECORDING_QUEUE_WARN_FRACTION`] full); OK otherwise. Rates (real-time factor, ns per
 //! particle-step) are over the window between the two readings.
 
+use crate::config::Preset;
 use crate::ros::interfaces::{DiagnosticStatus, KeyValue};
 use crate::ros::solver_health::HealthSample;
 
@@ -38,6 +39,9 @@ pub struct Window {
     pub wall_s: f64,
     pub time_step_s: f64,
     pub paused: bool,
+    /// The `preset` the solver runs, and the pacing asked for (`real_time_factor`, 0 = none).
+    pub preset: Preset,
+    pub target_real_time_factor: f64,
 }
 
 /// Level and message of the status; see the module docs.
@@ -143,6 +147,11 @@ pub fn solver_status(
                 format!("{:.4}", real_time_factor(prev, now, window)),
             ),
             kv(
+                "target real-time factor",
+                format!("{:.4}", window.target_real_time_factor),
+            ),
+            kv("preset", window.preset.to_string()),
+            kv(
                 "ns per particle-step",
                 format!("{:.1}", ns_per_particle_step(prev, now)),
             ),
@@ -189,6 +198,8 @@ mod tests {
         wall_s: 1.0,
         time_step_s: 1e-5,
         paused: false,
+        preset: Preset::Live,
+        target_real_time_factor: 1.0,
     };
 
     fn reading(steps: u64) -> Reading {
@@ -219,6 +230,8 @@ mod tests {
         assert_eq!(s.message, "running");
         // 10,000 steps of 10 µs in one wall second.
         assert_eq!(value(&s, "real-time factor"), "0.1000");
+        assert_eq!(value(&s, "target real-time factor"), "1.0000");
+        assert_eq!(value(&s, "preset"), "live");
         assert_eq!(value(&s, "ns per particle-step"), "40.0");
         assert_eq!(value(&s, "contacts per particle"), "1.500");
         assert_eq!(value(&s, "particles in the silo"), "590");

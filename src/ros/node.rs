@@ -986,6 +986,8 @@ impl Core {
         let window = diagnostics::Window {
             wall_s: self.last_diagnostics.elapsed().as_secs_f64(),
             time_step_s: self.store.config().time_step_s,
+            preset: self.store.config().preset,
+            target_real_time_factor: self.store.config().real_time_factor,
             // An inactive managed node does not step either.
             paused: !self.active() || (self.sim.state != RunState::Playing && !self.sim.stepping()),
         };

@@ -609,6 +609,11 @@ impl Silo {
         config: &Config,
         mut progress: impl FnMut(Real, Real),
     ) -> Result<Self, SiloError> {
+        if let Some(fill) = config.fill_config() {
+            let mut silo = Self::filled(&fill, progress)?;
+            silo.adopt_contacts(config)?;
+            return Ok(silo);
+        }
         let cache = (!config.fill.cache_dir.is_empty()).then(|| {
             std::path::Path::new(&config.fill.cache_dir)
                 .join(format!("fill-{}.ckpt", Self::fill_key(config)))
@@ -633,6 +638,23 @@ impl Silo {
             }
         }
         Ok(silo)
+    }
+
+    /// Takes over the contact laws and time step of `config` (a softened preset, after a fill
+    /// made with the paper's), with the solver's time-step check.
+    fn adopt_contacts(&mut self, config: &Config) -> Result<(), SiloError> {
+        let (settings, materials) = solver_setup(config)?;
+        crate::integrator::check_time_step(
+            settings.time_step,
+            &self.world.particles,
+            &materials,
+            settings.impact_speed,
+        )
+        .map_err(ConfigError::from)?;
+        self.world.materials = materials;
+        self.world.settings.time_step = settings.time_step;
+        self.config = config.clone();
+        Ok(())
     }
 
     /// Runs with the plug in until the mean kinetic energy per particle is below the threshold,
