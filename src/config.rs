@@ -11,11 +11,13 @@ pub use crate::silo_geometry::Apex;
 
 mod live_schedule;
 mod pair_law;
+mod preset;
 mod silo_geometry;
 mod value_check;
 
 pub use live_schedule::LiveSchedule;
 pub use value_check::{MAX_CONFIG_BYTES, MAX_LIST_LEN};
+pub use preset::{Preset, PresetBase, LIVE_STEPS_PER_COLLISION, LIVE_STIFFNESS_FACTOR};
 
 /// Planar slab (as LAMMPS `enforce2d`) or a cylindrical silo with a conical hopper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -331,6 +333,11 @@ pub struct Config {
     pub insert: InsertConfig,
     pub particles: ParticlesConfig,
     pub contact: ContactConfig,
+    /// `paper` (as configured) or `live` (softened for real time, [`Preset`]); read-only.
+    pub preset: Preset,
+    /// Set by softening ([`Config::softened`]): what the fill is made with. Not a key.
+    #[serde(skip)]
+    pub preset_base: Option<PresetBase>,
     pub time_step_s: f64,
     pub gravity_m_per_s2: f64,
     pub solver: SolverConfig,
@@ -358,6 +365,8 @@ impl Default for Config {
             insert: InsertConfig::default(),
             particles: ParticlesConfig::default(),
             contact: ContactConfig::default(),
+            preset: Preset::Paper,
+            preset_base: None,
             time_step_s: 5.2711e-6,
             gravity_m_per_s2: 9.81,
             solver: SolverConfig::default(),
@@ -784,6 +793,11 @@ const KEY_SPECS: &[KeySpec] = &[
         Some((0.01, 1.0)),
         false,
     ),
+    choice(
+        "preset",
+        "paper: contacts as configured; live: stiffness softened by a validated factor, restitution kept, dt a fixed fraction of t_c (docs/preset_live.md)",
+        &["paper", "live"],
+    ),
     spec(
         "time_step_s",
         "integration time step, s (refused above t_c/10)",
@@ -1137,6 +1151,7 @@ impl Config {
                 key: key.to_string(),
             })? = value.to_json();
         }
+        let preset_base = self.preset_base.clone();
         *self = serde_json::from_value(json).map_err(|e| ConfigError::Parse {
             what: changes
                 .iter()
@@ -1145,6 +1160,8 @@ impl Config {
                 .join(", "),
             message: e.to_string(),
         })?;
+        // Not a key, so not in the JSON: carried over.
+        self.preset_base = preset_base;
         Ok(())
     }
 

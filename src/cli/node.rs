@@ -48,8 +48,8 @@ pub fn run(args: NodeCommandArgs) -> Result<()> {
         allow_duplicate_name,
     } = args;
     let args = silo_dem::ros::app::NodeArgs {
+        set: config.assignments(),
         config: config.config,
-        set: config.set,
         lock_parameters,
         lifecycle,
         service_mapping: service_mapping.parse()?,
