@@ -49,7 +49,7 @@ add_custom_target(silo_dem_cargo ALL
 # `ros2 run silo_dem silo-dem` looks for executables in lib/<package>/.
 install(PROGRAMS "${_silo_dem_binary}" DESTINATION lib/${PROJECT_NAME})
 # `ros2 launch silo_dem silo_dem.launch.py` finds launch files anywhere under share/<package>/.
-install(DIRECTORY launch_config/ DESTINATION share/${PROJECT_NAME}
+install(DIRECTORY launch_config/ DESTINATION share/${PROJECT_NAME} USE_SOURCE_PERMISSIONS
   PATTERN "__pycache__" EXCLUDE)
 
 ament_export_dependencies(rosidl_default_runtime)

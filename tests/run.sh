@@ -3,18 +3,22 @@
 # rosbags, iceoryx2) in a venv, then every Rust test in release mode (the physics tests
 # simulate hundreds of thousands of steps).
 #
-#   bash tests/run.sh [--colcon] [cargo test arguments...]
+#   bash tests/run.sh [--colcon] [--security] [cargo test arguments...]
 #
 # This script's own flags come first and switch on optional suites (CI sets them):
 #   --colcon   the ROS 2 package test, tests/colcon/check.sh (needs Debian's ament-cmake,
 #              rosidl-cmake, rosidl-generator-c-cpp, python3-rosidl, python3-ament-index)
+#   --security SROS2: the `security` feature's unit tests and tests/sros2.rs (needs libssl-dev
+#              and pkg-config to build, openssl to make the keystores)
 # Everything from the first other argument on goes to cargo test, as before.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 colcon=false
+security=false
 while [ $# -gt 0 ]; do
     case "$1" in
         --colcon) colcon=true ;;
+        --security) security=true ;;
         *) break ;;
     esac
     shift
@@ -37,6 +41,14 @@ cargo test --release --no-fail-fast --lib --bins --tests -- --test-threads 2 "$@
 if $colcon; then
     # After cargo's build, so that the package's cargo step finds target/ up to date.
     SILO_DEM_COLCON="$venv/bin/colcon" bash tests/colcon/check.sh 2>&1 | tee -a "$log" || status=1
+fi
+if $security; then
+    # After the others: it relinks target/release/silo-dem with the feature.
+    cargo build --release --features security --bin silo-dem --example sros2_peer
+    cargo test --release --no-fail-fast --features security --lib -- --test-threads 2 ros:: \
+        2>&1 | tee -a "$log" || status=$?
+    cargo test --release --no-fail-fast --features security --test sros2 -- --test-threads 2 \
+        2>&1 | tee -a "$log" || status=$?
 fi
 # One closing line for the whole suite (cargo prints one per test binary, check.sh its own).
 awk '/^test result:|^colcon: [0-9]+ passed/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }

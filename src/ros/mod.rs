@@ -50,6 +50,8 @@
 //!   [`diagnostics`]: parameter services, co-simulation state machine, ROS argument parsing,
 //!   the lifecycle state machine, QoS override parameters and the `/diagnostics` status, without
 //!   middleware (unit-tested directly).
+//! * [`security`]: SROS2 — the enclave the participant is secured with (`ROS_SECURITY_*`,
+//!   `--enclave`), resolved as rcl does; the DDS Security plugins need the `security` feature.
 //! * [`solver_health`]: the counters the solver shares with the node for `/diagnostics`
 //!   (relaxed atomics, stored between steps and at telemetry instants).
 //!
@@ -80,6 +82,7 @@ pub mod node;
 pub mod params;
 pub mod qos_overrides;
 pub mod ros_args;
+pub mod security;
 pub mod sim_control;
 pub mod simulate_steps;
 pub mod solver;

@@ -10,8 +10,8 @@ use log::{debug, info, warn};
 use ros2_client::rosout::RosoutRaw;
 use ros2_client::{
     qos::{Durability, History, WhenFull},
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    QosProfile, RmwRequestId, Server, ServiceMapping, ServiceTypeName,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    RmwRequestId, Server, ServiceMapping, ServiceTypeName,
 };
 use thiserror::Error;
 
@@ -55,6 +55,8 @@ pub enum RosNodeError {
     ServiceMapping(String),
     #[error(transparent)]
     QosOverride(#[from] QosOverrideError),
+    #[error("SROS2: {0}")]
+    Security(#[from] super::security::SecurityError),
 }
 
 fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> RosNodeError {
@@ -111,6 +113,8 @@ pub struct RosNodeOptions {
     pub lifecycle: bool,
     /// `qos_overrides.*` entries from `-p` and params files, in precedence order.
     pub qos_overrides: Vec<ParameterOverride>,
+    /// `--ros-args --enclave`: the SROS2 enclave (`None`: rcl's default `/`).
+    pub enclave: Option<String>,
 }
 
 /// The publishers that take QoS overrides (unresolved names) and their QoS without any.
@@ -134,6 +138,7 @@ impl Default for RosNodeOptions {
             domain_id: None,
             lifecycle: false,
             qos_overrides: Vec::new(),
+            enclave: None,
         }
     }
 }
@@ -146,6 +151,7 @@ impl RosNodeOptions {
             remaps: args.remaps_for(args.node_name()),
             use_sim_time: node.use_sim_time,
             enable_rosout: args.enable_rosout.unwrap_or(true),
+            enclave: args.enclave.clone(),
             ..Default::default()
         }
     }
@@ -526,8 +532,17 @@ impl Entities {
     fn create(o: &RosNodeOptions, _config: &Config) -> Result<Entities, RosNodeError> {
         let domain = o.domain()?;
         let publisher_qos = o.publisher_qos()?;
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(create_err("DDS participant"))?;
+        let security = super::security::resolve(
+            &super::security::SecurityEnv::from_process(),
+            o.enclave.as_deref(),
+        )?;
+        let context = Context::with_options(super::security::context_options(domain, &security))
+            .map_err(create_err(match &security {
+                super::security::Security::Off => "DDS participant".to_string(),
+                super::security::Security::Enclave(dir) => {
+                    format!("secured DDS participant (enclave {})", dir.display())
+                }
+            }))?;
         let node_name =
             NodeName::new(&o.namespace, &o.node_name).map_err(|e| RosNodeError::Name {
                 name: o.fully_qualified_name(),

@@ -3,7 +3,7 @@
 //! Supported: `-r/--remap [node:]from:=to` (with `__node`/`__name` and `__ns`), `-p/--param
 //! key:=value` (YAML scalar syntax), `--params-file FILE` (several; later files win, `-p` wins
 //! over every file), `--log-level [logger:=]LEVEL`, the rosout/stdout/external-lib log switches,
-//! `-e/--enclave` (accepted, ignored). Anything else inside `--ros-args` is an error, as in rcl.
+//! `-e/--enclave NAME` (the SROS2 enclave, [`super::security`]). Anything else inside `--ros-args` is an error, as in rcl.
 
 use std::path::{Path, PathBuf};
 
@@ -71,6 +71,8 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     pub log_levels: Vec<String>,
     pub enable_rosout: Option<bool>,
+    /// `-e/--enclave`: the SROS2 enclave (checked when the node starts).
+    pub enclave: Option<String>,
 }
 
 /// The node-level values that are not configuration keys.
@@ -123,7 +125,8 @@ impl RosArgs {
                     }
                     "--params-file" => ros.params_files.push(PathBuf::from(value(flag)?)),
                     "--log-level" => ros.log_levels.push(value(flag)?),
-                    "--log-file-name" | "-e" | "--enclave" => {
+                    "-e" | "--enclave" => ros.enclave = Some(value(flag)?),
+                    "--log-file-name" => {
                         value(flag)?;
                     }
                     "--enable-rosout-logs" => ros.enable_rosout = Some(true),
@@ -478,6 +481,22 @@ mod tests {
         assert_eq!(rest, args("node"));
         assert_eq!(ros.fully_qualified_name(), "/silo_dem");
         assert_eq!(ros.params_files, vec![PathBuf::from("p.yaml")]);
+    }
+
+    #[test]
+    fn enclave_long_and_short() {
+        let (rest, ros) =
+            RosArgs::split(&args("node --ros-args --enclave /silo_dem -- x")).unwrap();
+        assert_eq!(rest, args("node x"));
+        assert_eq!(ros.enclave.as_deref(), Some("/silo_dem"));
+        let (_, ros) = RosArgs::split(&args("--ros-args -e /plant/a")).unwrap();
+        assert_eq!(ros.enclave.as_deref(), Some("/plant/a"));
+        let (_, ros) = RosArgs::split(&args("--ros-args --log-file-name f")).unwrap();
+        assert_eq!(ros.enclave, None);
+        assert!(matches!(
+            RosArgs::split(&args("--ros-args --enclave")),
+            Err(RosArgsError::MissingArgument { .. })
+        ));
     }
 
     #[test]

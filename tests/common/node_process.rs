@@ -52,11 +52,23 @@ pub struct Node {
     pub child: Child,
     /// Every stderr line.
     pub log: mpsc::Receiver<String>,
+    /// The lines [`Node::start`] read up to "discharging".
+    pub startup: Vec<String>,
 }
 
 impl Node {
     /// Starts `silo-dem node` with `extra` options and `ros_args` after `--ros-args`.
     pub fn spawn(domain: u16, extra: &[&str], ros_args: &[&str]) -> Node {
+        Self::spawn_env(domain, extra, ros_args, &[])
+    }
+
+    /// [`Node::spawn`] with extra environment variables.
+    pub fn spawn_env(
+        domain: u16,
+        extra: &[&str],
+        ros_args: &[&str],
+        env: &[(String, String)],
+    ) -> Node {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_silo-dem"));
         cmd.arg("node")
             .args(fast_silo_args())
@@ -65,6 +77,7 @@ impl Node {
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("RUST_LOG", "info,rustdds=warn,ros2_client=warn")
             .env("RUST_BACKTRACE", "0")
+            .envs(env.iter().map(|(k, v)| (k, v)))
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
         if !ros_args.is_empty() {
@@ -80,12 +93,26 @@ impl Node {
                 }
             }
         });
-        Node { child, log: rx }
+        Node {
+            child,
+            log: rx,
+            startup: Vec::new(),
+        }
     }
 
     /// Starts the node and returns once the solver is discharging.
     pub fn start(domain: u16, extra: &[&str], ros_args: &[&str]) -> Node {
-        let mut node = Node::spawn(domain, extra, ros_args);
+        Self::start_env(domain, extra, ros_args, &[])
+    }
+
+    /// [`Node::start`] with extra environment variables.
+    pub fn start_env(
+        domain: u16,
+        extra: &[&str],
+        ros_args: &[&str],
+        env: &[(String, String)],
+    ) -> Node {
+        let mut node = Node::spawn_env(domain, extra, ros_args, env);
         let end = Instant::now() + Duration::from_secs(150);
         let mut seen = Vec::new();
         loop {
@@ -96,6 +123,7 @@ impl Node {
                         line.contains("silo_dem::ros::solver") && line.contains("discharging");
                     seen.push(line);
                     if ready {
+                        node.startup = seen;
                         return node;
                     }
                 }
