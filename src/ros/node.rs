@@ -10,8 +10,8 @@ use log::{debug, info, warn};
 use ros2_client::rosout::RosoutRaw;
 use ros2_client::{
     qos::{Durability, History, WhenFull},
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    QosProfile, RmwRequestId, Server, ServiceMapping, ServiceTypeName,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    RmwRequestId, Server, ServiceMapping, ServiceTypeName,
 };
 use thiserror::Error;
 
@@ -57,6 +57,8 @@ pub enum RosNodeError {
     QosOverride(#[from] QosOverrideError),
     #[error("another node named {name} is already on the ROS graph: two nodes under one name both answer its parameter services and interleave /clock. Give this one another name, e.g. --ros-args -r __node:={node}_2 (or another namespace, -r __ns:=/NS), or pass --allow-duplicate-name to start anyway")]
     DuplicateName { name: String, node: String },
+    #[error("SROS2: {0}")]
+    Security(#[from] super::security::SecurityError),
 }
 
 fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> RosNodeError {
@@ -115,6 +117,8 @@ pub struct RosNodeOptions {
     pub qos_overrides: Vec<ParameterOverride>,
     /// `--allow-duplicate-name`: start even if the name is on the graph already.
     pub allow_duplicate_name: bool,
+    /// `--ros-args --enclave`: the SROS2 enclave (`None`: rcl's default `/`).
+    pub enclave: Option<String>,
 }
 
 /// The publishers that take QoS overrides (unresolved names) and their QoS without any.
@@ -139,6 +143,7 @@ impl Default for RosNodeOptions {
             lifecycle: false,
             qos_overrides: Vec::new(),
             allow_duplicate_name: false,
+            enclave: None,
         }
     }
 }
@@ -151,6 +156,7 @@ impl RosNodeOptions {
             remaps: args.remaps_for(args.node_name()),
             use_sim_time: node.use_sim_time,
             enable_rosout: args.enable_rosout.unwrap_or(true),
+            enclave: args.enclave.clone(),
             ..Default::default()
         }
     }
@@ -531,8 +537,17 @@ impl Entities {
     fn create(o: &RosNodeOptions, _config: &Config) -> Result<Entities, RosNodeError> {
         let domain = o.domain()?;
         let publisher_qos = o.publisher_qos()?;
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(create_err("DDS participant"))?;
+        let security = super::security::resolve(
+            &super::security::SecurityEnv::from_process(),
+            o.enclave.as_deref(),
+        )?;
+        let context = Context::with_options(super::security::context_options(domain, &security))
+            .map_err(create_err(match &security {
+                super::security::Security::Off => "DDS participant".to_string(),
+                super::security::Security::Enclave(dir) => {
+                    format!("secured DDS participant (enclave {})", dir.display())
+                }
+            }))?;
         if !o.allow_duplicate_name {
             super::duplicate_name::refuse_if_taken(
                 &context,
