@@ -133,6 +133,8 @@ fn seeds_combine_into_means_with_standard_errors() {
 #[test]
 fn the_report_shows_whether_the_low_speed_ordering_depends_on_grid_and_threshold() {
     let study = |cases: Vec<CaseResult>| StudyResult {
+        interrupted: false,
+        interrupted_cases: Vec::new(),
         quick: false,
         duration_s: None,
         jobs: 2,
