@@ -73,10 +73,12 @@
 
 pub mod app;
 pub mod diagnostics;
+pub mod feasible_height;
 pub mod interfaces;
 pub mod lifecycle;
 pub mod managed_solver;
 pub mod node;
+pub mod param_client;
 pub mod params;
 pub mod qos_overrides;
 pub mod ros_args;

@@ -8,11 +8,14 @@
 
 use crate::config::{Config, ParameterInfo, ParameterType, ParameterValue};
 use crate::msg::{self, ParameterType as Wire};
+use crate::ros::feasible_height::feasible_height_range;
 use crate::ros::interfaces::{
     FloatingPointRange, IntegerRange, ListParametersResult, ParameterDescriptor,
 };
 use crate::ros::qos_overrides::QosParameter;
 use crate::ros::ros_args::USE_SIM_TIME;
+
+const HEIGHT_KEY: &str = "insert.height_above_orifice_m";
 
 /// One accepted change set, not yet committed: the node first hands the solver its commands,
 /// and commits only when that succeeded.
@@ -270,6 +273,17 @@ impl ParameterStore {
             }
             _ => {}
         }
+        // The table's range is loose; a client sizing its moves wants the geometric one.
+        if info.key == HEIGHT_KEY {
+            if let (Some((from, to)), Some(r)) = (
+                feasible_height_range(&self.config),
+                d.floating_point_range.first_mut(),
+            ) {
+                (r.from_value, r.to_value) = (from, to);
+                constraints
+                    .push("range: the feasible heights at the current angle and radius".into());
+            }
+        }
         if !info.choices.is_empty() {
             constraints.push(format!("one of: {}", info.choices.join(", ")));
         }
@@ -417,6 +431,12 @@ mod tests {
         assert_eq!(d.integer_range[0].from_value, 1);
         let d = &s.describe(&["silo.geometry".into()])[0];
         assert!(d.additional_constraints.contains("planar, cylindrical"));
+        let d = &s.describe(&[HEIGHT_KEY.into()])[0];
+        let r = &d.floating_point_range[0];
+        assert!(
+            r.from_value > 0.01 && r.to_value < s.config().silo.height_m,
+            "{r:?}"
+        );
         let d = &s.describe(&["nope".into()])[0];
         assert_eq!(d.r#type, Wire::PARAMETER_NOT_SET);
     }
