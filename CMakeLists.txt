@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/WallPressure.msg
   msg/DischargeRate.msg
   msg/InsertState.msg
+  msg/FlowControl.msg
   DEPENDENCIES std_msgs geometry_msgs builtin_interfaces
 )
 
@@ -39,7 +40,12 @@ add_custom_target(silo_dem_cargo ALL
     --manifest-path "${_silo_dem_source}/Cargo.toml"
     --target-dir "${SILO_DEM_CARGO_TARGET_DIR}"
     ${_silo_dem_cargo_args}
-  BYPRODUCTS "${_silo_dem_binary}"
+  # The closed-loop flow controller (flow_control.launch.py/.xml starts it).
+  COMMAND "${CARGO_EXECUTABLE}" build --release --locked --example flow_controller
+    --manifest-path "${_silo_dem_source}/Cargo.toml"
+    --target-dir "${SILO_DEM_CARGO_TARGET_DIR}"
+    ${_silo_dem_cargo_args}
+  BYPRODUCTS "${_silo_dem_binary}" "${SILO_DEM_CARGO_TARGET_DIR}/release/examples/flow_controller"
   WORKING_DIRECTORY "${_silo_dem_source}"
   COMMENT "cargo build --release (silo-dem)"
   USES_TERMINAL
@@ -48,6 +54,8 @@ add_custom_target(silo_dem_cargo ALL
 
 # `ros2 run silo_dem silo-dem` looks for executables in lib/<package>/.
 install(PROGRAMS "${_silo_dem_binary}" DESTINATION lib/${PROJECT_NAME})
+install(PROGRAMS "${SILO_DEM_CARGO_TARGET_DIR}/release/examples/flow_controller"
+  DESTINATION lib/${PROJECT_NAME})
 # `ros2 launch silo_dem silo_dem.launch.py` finds launch files anywhere under share/<package>/.
 install(DIRECTORY launch_config/ DESTINATION share/${PROJECT_NAME}
   PATTERN "__pycache__" EXCLUDE)

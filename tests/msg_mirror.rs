@@ -413,6 +413,20 @@ fn cdr_layout_follows_the_definitions() {
         &defs,
     );
     round_trip(
+        &FlowControl {
+            header: header(4),
+            setpoint_mass_kg_per_s: 1.5,
+            mass_kg_per_s: 2.5,
+            error_kg_per_s: -1.0,
+            command_height_above_orifice_m: 3.5,
+            height_above_orifice_m: 4.5,
+            command_min_m: 0.5,
+            command_max_m: 5.5,
+            saturated: true,
+        },
+        &defs,
+    );
+    round_trip(
         &Clock {
             clock: Time { sec: 5, nanosec: 6 },
         },

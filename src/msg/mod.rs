@@ -13,7 +13,7 @@ pub use lifecycle::{
     GetAvailableTransitionsResponse, GetStateResponse, LifecycleState, LifecycleTransition,
     TransitionDescription, TransitionEvent,
 };
-pub use silo::{DischargeRate, InsertState, WallPressure, FRAME_ID};
+pub use silo::{DischargeRate, FlowControl, InsertState, WallPressure, FRAME_ID};
 pub use standard::{
     Clock, Header, Parameter, ParameterEvent, ParameterType, ParameterValue, PointCloud2,
     PointField, Time, Vector3,
@@ -145,10 +145,11 @@ pub fn decode_cdr<T: RosMessage + serde::de::DeserializeOwned>(data: &[u8]) -> R
 
 /// Every message definition this crate knows, silo_dem ones first.
 pub fn all_definitions() -> &'static [&'static MsgDef] {
-    static ALL: [&MsgDef; 16] = [
+    static ALL: [&MsgDef; 17] = [
         &silo::WALL_PRESSURE,
         &silo::DISCHARGE_RATE,
         &silo::INSERT_STATE,
+        &silo::FLOW_CONTROL,
         &standard::TIME,
         &standard::HEADER,
         &standard::CLOCK,

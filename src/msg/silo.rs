@@ -59,6 +59,23 @@ pub static INSERT_STATE: MsgDef = MsgDef {
     deps: &[&HEADER, &VECTOR3],
 };
 
+pub static FLOW_CONTROL: MsgDef = MsgDef {
+    type_name: "silo_dem/msg/FlowControl",
+    definition: include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/msg/FlowControl.msg")),
+    fields: &[
+        ("header", "std_msgs/Header"),
+        ("setpoint_mass_kg_per_s", "float64"),
+        ("mass_kg_per_s", "float64"),
+        ("error_kg_per_s", "float64"),
+        ("command_height_above_orifice_m", "float64"),
+        ("height_above_orifice_m", "float64"),
+        ("command_min_m", "float64"),
+        ("command_max_m", "float64"),
+        ("saturated", "bool"),
+    ],
+    deps: &[&HEADER],
+};
+
 /// silo_dem/msg/WallPressure (see msg/WallPressure.msg for units).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct WallPressure {
@@ -106,6 +123,24 @@ pub struct InsertState {
 
 impl RosMessage for InsertState {
     const DEF: &'static MsgDef = &INSERT_STATE;
+}
+
+/// silo_dem/msg/FlowControl (see msg/FlowControl.msg for units).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlowControl {
+    pub header: Header,
+    pub setpoint_mass_kg_per_s: f64,
+    pub mass_kg_per_s: f64,
+    pub error_kg_per_s: f64,
+    pub command_height_above_orifice_m: f64,
+    pub height_above_orifice_m: f64,
+    pub command_min_m: f64,
+    pub command_max_m: f64,
+    pub saturated: bool,
+}
+
+impl RosMessage for FlowControl {
+    const DEF: &'static MsgDef = &FLOW_CONTROL;
 }
 
 /// Header stamped in simulation time (the node's clock under use_sim_time).

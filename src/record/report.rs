@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 use crate::msg::{
-    decode_cdr, DischargeRate, InsertState, MsgError, ParameterEvent, ParameterType, RosMessage,
-    WallPressure,
+    decode_cdr, DischargeRate, FlowControl, InsertState, MsgError, ParameterEvent, ParameterType,
+    RosMessage, WallPressure,
 };
 use crate::report::{Canvas, LineChart};
 
@@ -53,6 +53,8 @@ pub struct Recording {
     pub discharge: Vec<Stamped<DischargeRate>>,
     pub insert: Vec<Stamped<InsertState>>,
     pub parameter_events: Vec<Stamped<ParameterEvent>>,
+    /// The flow controller's `~/flow_control` (examples/flow_controller.rs --record).
+    pub flow_control: Vec<Stamped<FlowControl>>,
     /// Messages read per topic name (every topic, decoded or not).
     pub counts: BTreeMap<String, u64>,
     /// Messages of a known type that did not decode.
@@ -154,6 +156,12 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReportError> {
                 log_time_ns,
                 |m: &ParameterEvent| secs(m.stamp),
                 &mut rec.parameter_events,
+            ),
+            n if n == FlowControl::type_name() => decode_into(
+                data,
+                log_time_ns,
+                |m: &FlowControl| secs(m.header.stamp),
+                &mut rec.flow_control,
             ),
             _ => Ok(()),
         };
@@ -320,6 +328,9 @@ pub fn write_report(rec: &Recording, dir: &Path) -> Result<ReportFiles, ReportEr
     files
         .figures
         .push(save_stack(dir, "insert.png", &insert_panels)?);
+    if !rec.flow_control.is_empty() {
+        files.figures.push(flow_control_figure(rec, dir)?);
+    }
 
     let csv = dir.join("telemetry.csv");
     let (text, rows) = csv_table(rec, segments);
@@ -327,6 +338,35 @@ pub fn write_report(rec: &Recording, dir: &Path) -> Result<ReportFiles, ReportEr
     files.csv = csv;
     files.rows = rows;
     Ok(files)
+}
+
+/// Setpoint and measured rate over the commanded and actual insert height, with the
+/// command's limits: the closed loop of examples/flow_controller.rs on one time axis.
+fn flow_control_figure(rec: &Recording, dir: &Path) -> Result<PathBuf, ReportError> {
+    let t: Vec<f64> = rec.flow_control.iter().map(|m| m.sim_time_s).collect();
+    let pick = |f: &dyn Fn(&FlowControl) -> f64| -> Vec<f64> {
+        rec.flow_control.iter().map(|m| f(&m.msg)).collect()
+    };
+    let mut rate = LineChart::new(
+        "flow control: mass discharge rate",
+        "simulation time (s)",
+        "kg/s",
+    );
+    let (x, y) = staircase(&t, &pick(&|m| m.setpoint_mass_kg_per_s));
+    rate.series("setpoint", &x, &y);
+    rate.series("measured", &t, &pick(&|m| m.mass_kg_per_s));
+    rate.size(900, 360);
+    let mut height = LineChart::new(
+        "flow control: insert height above the orifice",
+        "simulation time (s)",
+        "mm",
+    );
+    let (x, y) = staircase(&t, &pick(&|m| 1e3 * m.command_height_above_orifice_m));
+    height.series("command", &x, &y);
+    height.series("current", &t, &pick(&|m| 1e3 * m.height_above_orifice_m));
+    height.series("limit max", &t, &pick(&|m| 1e3 * m.command_max_m));
+    height.size(900, 360);
+    save_stack(dir, "flow_control.png", &[rate, height])
 }
 
 /// (x, y) as a step function: each value holds until the next sample.

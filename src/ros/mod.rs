@@ -74,6 +74,7 @@
 pub mod app;
 pub mod diagnostics;
 pub mod feasible_height;
+pub mod flow_pi;
 pub mod interfaces;
 pub mod lifecycle;
 pub mod managed_solver;

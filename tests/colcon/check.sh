@@ -79,12 +79,12 @@ check "source install/setup.bash" . "$ws/install/setup.bash"
 set -u
 prefix="$ws/install/silo_dem"
 
-for msg in wall_pressure discharge_rate insert_state; do
+for msg in wall_pressure discharge_rate insert_state flow_control; do
     check "C and C++ headers generated: silo_dem/msg/$msg.h, .hpp" \
         test -f "$prefix/include/silo_dem/silo_dem/msg/$msg.h" -a \
         -f "$prefix/include/silo_dem/silo_dem/msg/$msg.hpp"
 done
-for msg in WallPressure DischargeRate InsertState; do
+for msg in WallPressure DischargeRate InsertState FlowControl; do
     check "definitions installed: share/silo_dem/msg/$msg.msg, .idl" \
         test -f "$prefix/share/silo_dem/msg/$msg.msg" -a -f "$prefix/share/silo_dem/msg/$msg.idl"
 done
@@ -106,7 +106,7 @@ print(get_package_prefix("silo_dem") + "/lib/silo_dem/silo-dem")')" &&
 check "lib/silo_dem/silo-dem found as ros2 run finds it, and runs (silo-dem config)" run_exe
 installed_files() {
     local f
-    for f in silo_dem.launch.py silo_dem.launch.xml params.yaml; do
+    for f in silo_dem.launch.py silo_dem.launch.xml flow_control.launch.py flow_control.launch.xml params.yaml; do
         cmp "$repo/launch_config/$f" "$prefix/share/silo_dem/$f" || return 1
     done
     diff -r "$repo/launch_config/paper_cases" "$prefix/share/silo_dem/paper_cases"

@@ -196,6 +196,44 @@ def check_py(share_dir, source_dir):
               sorted(used) == sorted(ARGS), str(used))
 
 
+FLOW_ARGS = ["silo_dem", "flow_controller", "params_file", "node_name",
+             "target_mass_rate_kg_per_s", "node_options", "controller_options"]
+
+
+def check_flow_control(share_dir, source_dir):
+    """flow_control.launch.xml/.py: both processes, every argument used, the binary rule."""
+    for tree, directory in (("installed", share_dir), ("source", source_dir)):
+        path = os.path.join(directory, "flow_control.launch.xml")
+        root = ET.parse(path).getroot()
+        declared = [a.get("name") for a in root.findall("arg")]
+        cmds = " ".join(e.get("cmd", "") for e in root.findall("executable"))
+        check(f"flow_control.launch.xml ({tree}) declares {', '.join(FLOW_ARGS)} and runs two "
+              "executables using every one", declared == FLOW_ARGS
+              and len(root.findall("executable")) == 2
+              and all(f"$(var {a})" in cmds for a in FLOW_ARGS), str(declared))
+        unknown = set(xml_substitutions(ET.tostring(root, encoding="unicode"))) - XML_SUBSTITUTIONS
+        check(f"flow_control.launch.xml ({tree}) uses only launch_xml substitutions", not unknown,
+              str(unknown))
+        stub_launch()
+        spec = importlib.util.spec_from_file_location(f"flow_launch_{tree}",
+                                                      os.path.join(directory, "flow_control.launch.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        entities = module.generate_launch_description().args[0]
+        declared = {e.args[0]: e.kwargs.get("default_value") for e in entities
+                    if type(e).__name__ == "DeclareLaunchArgument"}
+        expected = (os.path.join(os.path.dirname(installed_binary(share_dir)), "flow_controller")
+                    if tree == "installed" else
+                    os.path.join(os.path.dirname(source_dir), "target", "release", "examples",
+                                 "flow_controller"))
+        processes = [e for e in entities if type(e).__name__ == "ExecuteProcess"]
+        check(f"flow_control.launch.py ({tree}) declares {', '.join(FLOW_ARGS)}, runs two "
+              f"processes, flow_controller defaults to {expected}",
+              list(declared) == FLOW_ARGS and len(processes) == 2
+              and os.path.normpath(declared["flow_controller"]) == os.path.normpath(expected),
+              f"{list(declared)} {declared.get('flow_controller')}")
+
+
 def main():
     if sys.argv[1:2] == ["--run"]:
         sys.exit(run_launch(sys.argv[2], sys.argv[3:]))
@@ -207,6 +245,7 @@ def main():
     except ImportError:
         real = False
     check_xml(share_dir, source_dir)
+    check_flow_control(share_dir, source_dir)
     if real:
         check_with_launch(share_dir, source_dir)
     else:
