@@ -16,8 +16,8 @@ mod silo_geometry;
 mod value_check;
 
 pub use live_schedule::LiveSchedule;
-pub use value_check::{MAX_CONFIG_BYTES, MAX_LIST_LEN};
 pub use preset::{Preset, PresetBase, LIVE_STEPS_PER_COLLISION, LIVE_STIFFNESS_FACTOR};
+pub use value_check::{MAX_CONFIG_BYTES, MAX_LIST_LEN};
 
 /// Planar slab (as LAMMPS `enforce2d`) or a cylindrical silo with a conical hopper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
