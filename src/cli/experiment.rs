@@ -22,10 +22,17 @@ pub struct ExperimentArgs {
     /// Record the run's topics into this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Play the plan against this running node (fully qualified, e.g. /silo_dem) through its
+    /// parameter services, measuring from its topics; ROS domain from ROS_DOMAIN_ID.
+    #[arg(long, value_name = "NODE")]
+    pub node: Option<String>,
 }
 
 pub fn run(args: ExperimentArgs) -> Result<()> {
     let mut plan = Plan::from_file(&args.plan)?;
+    if let Some(node) = &args.node {
+        return on_node(&args, &plan, node);
+    }
     if let Some(threads) = args.threads {
         plan.config
             .set_parameter("solver.threads", &ParameterValue::Integer(threads))
@@ -89,4 +96,70 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     );
     super::exit_if_interrupted();
     Ok(())
+}
+
+/// `--node`: the plan's steps through the node's parameter services.
+#[cfg(feature = "ros")]
+fn on_node(args: &ExperimentArgs, plan: &Plan, node: &str) -> Result<()> {
+    use silo_dem::experiment::on_node::{run_on_node, NodeTarget};
+    if !node.starts_with('/') {
+        anyhow::bail!("--node '{node}': give the fully qualified node name, e.g. /silo_dem");
+    }
+    if args.threads.is_some() || args.record.is_some() {
+        anyhow::bail!("--threads and --record apply to the batch run, not to --node (record the node with its own --record)");
+    }
+    log::warn!(
+        "--node {node}: the plan's config/set (start-up configuration) are ignored; the node runs its own"
+    );
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .with_context(|| format!("ROS_DOMAIN_ID='{v}' is not a domain id (0..=232)"))?,
+        _ => 0,
+    };
+    silo_dem::output_path::check_dir(&args.out)?;
+    silo_dem::interrupt::install()?;
+    let target = NodeTarget {
+        node: node.to_string(),
+        domain,
+        timeout: std::time::Duration::from_secs(30),
+        progress: true,
+    };
+    let experiment = run_on_node(plan, &target)?;
+    let json = serde_json::json!({
+        "steps": &experiment.steps,
+        "interrupted": experiment.interrupted,
+        "node": node,
+        "wall_seconds": experiment.wall_seconds,
+    });
+    output::write_records(&args.out, &json, &experiment.steps, &experiment.rows)?;
+    for s in &experiment.steps {
+        println!(
+            "step {}: {:.1} ± {:.1} particles/s ({:.4} kg/s) over t = {:.2}..{:.2} s; insert force {:.2} N",
+            s.index,
+            s.discharge_rate_particles_per_s,
+            s.discharge_rate_se_particles_per_s,
+            s.mass_rate_kg_per_s,
+            s.t_start_s,
+            s.t_end_s,
+            s.insert_force_n,
+        );
+    }
+    println!(
+        "{} of {} steps on {node} in {:.0} s wall; outputs in {}",
+        experiment.steps.len(),
+        plan.steps.len(),
+        experiment.wall_seconds,
+        args.out.display()
+    );
+    super::exit_if_interrupted();
+    Ok(())
+}
+
+#[cfg(not(feature = "ros"))]
+fn on_node(_: &ExperimentArgs, _: &Plan, node: &str) -> Result<()> {
+    anyhow::bail!("--node {node} needs the ros feature (this build has none)")
 }

@@ -40,6 +40,16 @@ pub struct StepResult {
     pub insert_enabled: bool,
 }
 
+/// A step's changes as `experiment.json`'s `set` (key → value).
+pub fn set_json(set: &[(String, ParameterValue)]) -> serde_json::Map<String, serde_json::Value> {
+    set.iter()
+        .map(|(k, v)| {
+            let json = serde_json::from_str(&v.to_string()).unwrap_or_default();
+            (k.clone(), json)
+        })
+        .collect()
+}
+
 /// Accumulates a hold window: the output intervals that close inside it and a velocity field
 /// of its own.
 pub struct Window {
@@ -102,13 +112,7 @@ impl Window {
         let kin = &silo.insert_kinematics;
         StepResult {
             index,
-            set: set
-                .iter()
-                .map(|(k, v)| {
-                    let json = serde_json::from_str(&v.to_string()).unwrap_or_default();
-                    (k.clone(), json)
-                })
-                .collect(),
+            set: set_json(set),
             t_set_s: times.0,
             t_arrived_s: times.1,
             t_start_s: from,

@@ -5,8 +5,11 @@
 //! before the fill ([`plan::Plan`]); outputs are written by [`output`].
 
 pub mod measure;
+#[cfg(feature = "ros")]
+pub mod on_node;
 pub mod output;
 pub mod plan;
+pub mod samples;
 
 use std::path::PathBuf;
 use std::time::Instant;

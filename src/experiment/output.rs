@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::math::Real;
 use crate::report::{color, LineChart, Rgb};
-use crate::simulate::SimulateError;
+use crate::simulate::{Row, SimulateError};
 
 use super::{Experiment, ExperimentError, StepResult};
 
@@ -47,11 +47,7 @@ pub fn write_outputs(dir: &Path, experiment: &Experiment) -> Result<(), Experime
         threads: run.silo.world.threads(),
         config: &run.silo.config,
     };
-    let path = dir.join("experiment.json");
-    let text = serde_json::to_string_pretty(&json).expect("the experiment serialises");
-    std::fs::write(&path, text).map_err(output_error(&path))?;
-    let path = dir.join("experiment.csv");
-    std::fs::write(&path, csv(&experiment.steps)).map_err(output_error(&path))?;
+    write_records(dir, &json, &experiment.steps, &run.rows)?;
     run.write_csv(&dir.join("timeseries.csv"))
         .map_err(|e| match e {
             SimulateError::Output { path, source } => ExperimentError::Output { path, source },
@@ -60,21 +56,38 @@ pub fn write_outputs(dir: &Path, experiment: &Experiment) -> Result<(), Experime
                 source: std::io::Error::other(other.to_string()),
             },
         })?;
+    Ok(())
+}
+
+/// What both modes write: `experiment.json` (`json`), `experiment.csv` and the figures, the
+/// time series drawn from `series` (time, particles/s per output interval).
+pub fn write_records(
+    dir: &Path,
+    json: &impl Serialize,
+    steps: &[StepResult],
+    series: &[Row],
+) -> Result<(), ExperimentError> {
+    std::fs::create_dir_all(dir).map_err(output_error(dir))?;
+    let path = dir.join("experiment.json");
+    let text = serde_json::to_string_pretty(json).expect("the experiment serialises");
+    std::fs::write(&path, text).map_err(output_error(&path))?;
+    let path = dir.join("experiment.csv");
+    std::fs::write(&path, csv(steps)).map_err(output_error(&path))?;
     let figure = |name: &str, result: std::io::Result<()>| {
         let path = dir.join(name);
         result.map_err(output_error(&path))
     };
     figure(
         "rate_vs_height.png",
-        rate_vs_height(&experiment.steps, &dir.join("rate_vs_height.png")),
+        rate_vs_height(steps, &dir.join("rate_vs_height.png")),
     )?;
     figure(
         "pressure_profile.png",
-        pressure_profile(&experiment.steps, &dir.join("pressure_profile.png")),
+        pressure_profile(steps, &dir.join("pressure_profile.png")),
     )?;
     figure(
         "timeseries.png",
-        time_series(experiment, &dir.join("timeseries.png")),
+        time_series(series, steps, &dir.join("timeseries.png")),
     )?;
     Ok(())
 }
@@ -218,10 +231,9 @@ fn pressure_profile(steps: &[StepResult], path: &Path) -> std::io::Result<()> {
 
 /// The rate of every output interval over the whole run, each step's measured window shaded
 /// (the background inside the window tinted, so the curve and the grid stay on top).
-fn time_series(experiment: &Experiment, path: &Path) -> std::io::Result<()> {
-    let rows = &experiment.run.rows;
-    let t: Vec<Real> = rows.iter().map(|r| r.time_s).collect();
-    let rate: Vec<Real> = rows.iter().map(|r| r.particles_per_s).collect();
+fn time_series(series: &[Row], steps: &[StepResult], path: &Path) -> std::io::Result<()> {
+    let t: Vec<Real> = series.iter().map(|r| r.time_s).collect();
+    let rate: Vec<Real> = series.iter().map(|r| r.particles_per_s).collect();
     let mut chart = LineChart::new(
         "discharge rate over the run (shaded: the measured windows)",
         "time (s)",
@@ -231,7 +243,7 @@ fn time_series(experiment: &Experiment, path: &Path) -> std::io::Result<()> {
     let mut figure = chart.render();
     let area = figure.area;
     let tint = Rgb(255, 255, 255).mix(color::qualitative(1), 0.18);
-    for s in &experiment.steps {
+    for s in steps {
         let (x0, _) = area.to_pixel(s.t_start_s.max(area.x_min), area.y_max);
         let (x1, _) = area.to_pixel(s.t_end_s.min(area.x_max), area.y_max);
         for y in (area.top as u32 + 1)..(area.bottom as u32) {
