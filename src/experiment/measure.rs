@@ -1,5 +1,6 @@
 //! What one step measures over its hold window: the mean discharge rate and its batch-means
-//! standard error (from the silo's discharge history, [`measure::mean_rate`]), the mean
+//! standard error (from count samples, the silo's discharges here, the node's published counts
+//! in `--node` mode, one function: [`super::samples::rate_with_se`]), the mean
 //! segment pressures and insert force of the output intervals inside the window, and the
 //! low-speed-zone fraction of a velocity field sampled over the window only.
 
@@ -7,10 +8,10 @@ use serde::Serialize;
 
 use crate::config::ParameterValue;
 use crate::math::Real;
-use crate::measure::{self, batch_means, VelocityField};
+use crate::measure::VelocityField;
 use crate::simulate::{MeanSegmentPressure, Row, Run};
 
-use super::plan::BATCHES;
+use super::samples::{rate_with_se, CountSample};
 
 /// One step's record in `experiment.json` (and a row of `experiment.csv`).
 #[derive(Clone, Debug, Serialize)]
@@ -25,7 +26,7 @@ pub struct StepResult {
     pub t_start_s: Real,
     pub t_end_s: Real,
     pub discharge_rate_particles_per_s: Real,
-    /// Standard error of the rate from batch means ([`BATCHES`] equal batches of the window).
+    /// Standard error of the rate from batch means ([`super::plan::BATCHES`] equal batches of the window).
     pub discharge_rate_se_particles_per_s: Real,
     pub mass_rate_kg_per_s: Real,
     pub mass_rate_se_kg_per_s: Real,
@@ -57,12 +58,32 @@ pub struct Window {
     velocity: VelocityField,
     sums: (Vec<Real>, Vec<Real>, Real),
     rows: usize,
+    /// The count at the opening instant; [`Window::close`] adds every discharge after it.
+    counts: Vec<CountSample>,
+}
+
+/// The silo's cumulative discharge at `t` (its discharge history).
+fn count_at(silo: &crate::scenario::silo::Silo, t: Real) -> CountSample {
+    let (n, m) = silo
+        .discharge
+        .history
+        .iter()
+        .rev()
+        .find(|(ti, _, _)| *ti <= t)
+        .map_or((0, 0.0), |(_, n, m)| (*n, *m));
+    CountSample {
+        t_s: t,
+        cumulative_particles: n as Real,
+        cumulative_mass_kg: m,
+    }
 }
 
 impl Window {
     pub fn open(run: &Run) -> Self {
+        let t_start = run.silo.discharge_time();
         Self {
-            t_start: run.silo.discharge_time(),
+            counts: vec![count_at(&run.silo, t_start)],
+            t_start,
             velocity: VelocityField::new(&run.silo),
             sums: (Vec::new(), Vec::new(), 0.0),
             rows: 0,
@@ -83,6 +104,7 @@ impl Window {
         }
         self.sums.2 += row.insert_force_z_n;
         self.rows += 1;
+
         self.velocity.sample(&run.silo);
     }
 
@@ -96,18 +118,25 @@ impl Window {
     ) -> StepResult {
         let silo = &run.silo;
         let (from, to) = (self.t_start, silo.discharge_time());
-        let (rate, mass_rate) = measure::mean_rate(silo, from, to);
-        let width = (to - from) / BATCHES as Real;
-        let batches: Vec<(Real, Real)> = (0..BATCHES)
-            .map(|b| {
-                let a = from + b as Real * width;
-                measure::mean_rate(silo, a, a + width)
-            })
-            .collect();
-        let se = |pick: fn(&(Real, Real)) -> Real| {
-            let values: Vec<Real> = batches.iter().map(pick).collect();
-            batch_means::standard_error(&values).unwrap_or(Real::NAN)
-        };
+        // The batch run's count samples are the discharges themselves (the history), the
+        // finest source; `--node` feeds the same function the node's published counts.
+        let mut counts = self.counts;
+        counts.extend(
+            silo.discharge
+                .history
+                .iter()
+                .filter(|(t, _, _)| *t > from && *t <= to)
+                .map(|&(t, n, m)| CountSample {
+                    t_s: t,
+                    cumulative_particles: n as Real,
+                    cumulative_mass_kg: m,
+                }),
+        );
+        if counts.last().is_none_or(|c| to > c.t_s + 1e-12) {
+            counts.push(count_at(silo, to));
+        }
+        let ((rate, rate_se), (mass_rate, mass_se)) =
+            rate_with_se(&counts).unwrap_or(((Real::NAN, Real::NAN), (Real::NAN, Real::NAN)));
         let n = self.rows.max(1) as Real;
         let kin = &silo.insert_kinematics;
         StepResult {
@@ -118,9 +147,9 @@ impl Window {
             t_start_s: from,
             t_end_s: to,
             discharge_rate_particles_per_s: rate,
-            discharge_rate_se_particles_per_s: se(|b| b.0),
+            discharge_rate_se_particles_per_s: rate_se,
             mass_rate_kg_per_s: mass_rate,
-            mass_rate_se_kg_per_s: se(|b| b.1),
+            mass_rate_se_kg_per_s: mass_se,
             mean_segment_pressure_pa: MeanSegmentPressure {
                 left: self.sums.0.iter().map(|s| s / n).collect(),
                 right: self.sums.1.iter().map(|s| s / n).collect(),
