@@ -176,3 +176,36 @@ fn a_plan_played_on_the_node_sets_its_parameters_and_agrees_with_the_batch_run()
         eprintln!("step {i}: node {rn:.1} ± {sn:.1}, batch {rb:.1} ± {sb:.1} particles/s");
     }
 }
+
+/// A node that refuses the set (`--lock-parameters`): the run stops with the node's reason,
+/// naming the step and the key, and writes no experiment.json.
+#[test]
+fn a_refused_set_stops_the_run_naming_the_step_and_the_key() {
+    let dir = scratch("experiment_node_refused");
+    let d = domain(0);
+    let _node = Node::start(d, &["--lock-parameters"], &[]);
+    let plan_path = dir.join("plan.yaml");
+    std::fs::write(
+        &plan_path,
+        "settle_s: 0.2\nhold_s: 0.5\nsteps:\n  - set: {insert.height_above_orifice_m: 0.045}\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let result = Command::new(BIN)
+        .args(["experiment"])
+        .arg(&plan_path)
+        .args(["--node", "/silo_dem", "--out"])
+        .arg(&out)
+        .env("ROS_DOMAIN_ID", d.to_string())
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("step 0, insert.height_above_orifice_m: the node refused the set")
+            && stderr.contains("locked"),
+        "{stderr}"
+    );
+    assert!(!out.join("experiment.json").exists());
+}
