@@ -8,7 +8,7 @@ use std::sync::atomic::Ordering;
 use log::{debug, info, warn};
 use ros2_client::RmwRequestId;
 
-use super::{Core, StepCaller};
+use super::node_core::{Core, StepCaller};
 use crate::msg::{ChangeStateRequest, TransitionEvent};
 use crate::ros::interfaces::SimResult;
 use crate::ros::lifecycle::{self, Lifecycle, Outcome};
