@@ -713,35 +713,26 @@ impl Run {
 pub use crate::progress::Progress;
 
 /// The shared-memory particle stream of a `simulate` run (`--shm`).
-struct ParticleStream {
+struct ShmStream {
     #[cfg(feature = "shm")]
-    publisher: Option<(crate::shm::ParticlePublisher, u64)>,
+    stream: Option<crate::shm::ParticleStream>,
 }
 
-impl ParticleStream {
+impl ShmStream {
     fn open(config: &Config, options: &SimulateOptions, run: &Run) -> Self {
-        let wanted = options.shm_service.as_ref().filter(|_| config.shm.enabled);
         #[cfg(feature = "shm")]
         {
-            let publisher = wanted.and_then(|service| {
-                let every = config.shm.publish_every_steps.max(1);
-                match crate::shm::ParticlePublisher::new(service, run.silo.world.particles.len()) {
-                    Ok(publisher) => {
-                        log::info!("shared memory: particle state on '{service}' every {every} steps");
-                        Some((publisher, every))
-                    }
-                    Err(e) => {
-                        log::warn!("shared memory: cannot publish on '{service}': {e}; the run goes on without it");
-                        None
-                    }
-                }
-            });
-            Self { publisher }
+            let stream = crate::shm::ParticleStream::open(
+                options.shm_service.as_deref(),
+                &config.shm,
+                run.silo.world.particles.len(),
+            );
+            Self { stream }
         }
         #[cfg(not(feature = "shm"))]
         {
             let _ = run;
-            if wanted.is_some() {
+            if options.shm_service.is_some() && config.shm.enabled {
                 log::warn!("shared memory: this build has no `shm` feature; the particle state is not published");
             }
             Self {}
@@ -750,11 +741,11 @@ impl ParticleStream {
 
     fn publish_if_due(&mut self, run: &Run) {
         #[cfg(feature = "shm")]
-        if let Some((publisher, every)) = self.publisher.as_mut() {
+        if let Some(stream) = self.stream.as_mut() {
             let world = &run.silo.world;
-            if world.step_count.is_multiple_of(*every) {
+            if stream.is_due(world.step_count) {
                 let frame = crate::shm::silo_frame(&run.silo, world.step_count, world.time);
-                if let Err(e) = publisher.publish(&world.particles, &frame) {
+                if let Err(e) = stream.publish(&world.particles, &frame) {
                     log::warn!("shared memory: {e}");
                 }
             }
@@ -812,7 +803,7 @@ pub fn simulate_with(
     let clogged = pool.install(|| -> Result<bool, SimulateError> {
         let mut vtk_count = 0;
         // Created here, on the thread that runs the loop: the publisher is not `Send`.
-        let mut particle_stream = ParticleStream::open(config, options, &run);
+        let mut particle_stream = ShmStream::open(config, options, &run);
         while run.silo.discharge_time() < limit {
             // An interrupted fill skips the discharge: its outputs are written at once.
             if crate::interrupt::requested() || !before_step(&mut run) {

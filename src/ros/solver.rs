@@ -85,10 +85,7 @@ impl SolverReport {
 
 /// The particle publisher (not `Send`: it lives and dies on the solver thread).
 #[cfg(feature = "shm")]
-struct Shm {
-    publisher: crate::shm::ParticlePublisher,
-    every: u64,
-}
+type Shm = crate::shm::ParticleStream;
 
 #[cfg(not(feature = "shm"))]
 struct Shm;
@@ -350,11 +347,11 @@ impl Solver {
         let Some(shm) = shm.as_mut() else {
             return false;
         };
-        if !k.is_multiple_of(shm.every) {
+        if !shm.is_due(k) {
             return false;
         }
         let frame = crate::shm::silo_frame(&self.silo, k, k as f64 * self.config.time_step_s);
-        match shm.publisher.publish(&self.silo.world.particles, &frame) {
+        match shm.publish(&self.silo.world.particles, &frame) {
             Ok(_) => self.report.shm_frames += 1,
             Err(e) => {
                 self.report.shm_dropped += 1;
@@ -447,26 +444,11 @@ fn start_silo(config: &Config) -> Result<Silo, SolverError> {
 
 #[cfg(feature = "shm")]
 fn create_shm(config: &Config, options: &SolverOptions, silo: &Silo) -> Option<Shm> {
-    let service = options.shm_service.as_ref()?;
-    if !config.shm.enabled {
-        return None;
-    }
-    match crate::shm::ParticlePublisher::new(service, silo.world.particles.len()) {
-        Ok(publisher) => {
-            info!(
-                "shared memory: particle state on '{service}' every {} steps",
-                config.shm.publish_every_steps
-            );
-            Some(Shm {
-                publisher,
-                every: config.shm.publish_every_steps.max(1),
-            })
-        }
-        Err(e) => {
-            warn!("shared memory: cannot publish the particle state on '{service}': {e}; the run goes on without it");
-            None
-        }
-    }
+    Shm::open(
+        options.shm_service.as_deref(),
+        &config.shm,
+        silo.world.particles.len(),
+    )
 }
 
 #[cfg(not(feature = "shm"))]

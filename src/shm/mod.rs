@@ -30,10 +30,12 @@
 
 mod publisher;
 mod state;
+mod stream;
 mod subscriber;
 
 pub use publisher::{FrameInfo, InsertGeometry, ParticlePublisher, PublishStats, Selection};
 pub use state::{state_flags, FrameHeader, ParticleState, SELECTION_ACTIVE, SELECTION_ALL};
+pub use stream::ParticleStream;
 pub use subscriber::{FrameSample, ParticleSubscriber};
 
 /// The frame description of a silo at `step` and `simulation_time`: the insert as it is now
