@@ -9,115 +9,38 @@
 
 mod common;
 
-use common::python::python;
-use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-fn manifest_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The same small silo as tests/ros_peer.rs (and so the same cached fill).
-fn fast_silo_args() -> Vec<String> {
-    let cache = manifest_dir().join("target/silo-dem-fills");
-    [
-        "--set",
-        "particles.count=600",
-        "--set",
-        "silo.width_m=0.2",
-        "--set",
-        &format!("fill.cache_dir={}", cache.display()),
-        "--set",
-        "insert.max_angle_rate_deg_per_s=300",
-        "--set",
-        "publish_rate_hz=500",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
-}
+use common::node_process::{domain, peer_output, scratch_dir, Node, FAST_INSERT};
 
 #[test]
 fn cyclone_peer_walks_the_lifecycle_and_simulates_steps() {
-    let domain = 120 + (std::process::id() % 50) as u16 * 2;
-    let dir = manifest_dir()
-        .join("target/lifecycle-peer")
-        .join(format!("run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let record = dir.join("managed.mcap");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
-        .arg("node")
-        .arg("--lifecycle")
-        .args(fast_silo_args())
-        .args(["--record", record.to_str().unwrap()])
-        .current_dir(manifest_dir())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "info,rustdds=warn,ros2_client=warn")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start silo-dem node --lifecycle");
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
+    let domain = domain(0);
+    let record = scratch_dir("lifecycle").join("managed.mcap");
+    // The same small silo as tests/ros_peer.rs (and so the same cached fill).
+    let args: Vec<&str> = ["--lifecycle"]
+        .iter()
+        .chain(&FAST_INSERT)
+        .chain(&["--record", record.to_str().unwrap()])
+        .copied()
+        .collect();
+    let mut node = Node::spawn(domain, &args, &[]);
     // Up, unconfigured: no solver yet (it starts at configure).
-    let end = Instant::now() + Duration::from_secs(30);
-    let mut log = Vec::new();
-    loop {
-        match rx.recv_timeout(end.saturating_duration_since(Instant::now())) {
-            Ok(line) => {
-                let up = line.contains("managed node, unconfigured");
-                log.push(line);
-                if up {
-                    break;
-                }
-            }
-            Err(_) => {
-                let _ = child.kill();
-                panic!("the managed node did not come up:\n{}", log.join("\n"));
-            }
-        }
-    }
+    let mut log = node.wait_for_line("come up as a managed node", Duration::from_secs(30), |l| {
+        l.contains("managed node, unconfigured")
+    });
     assert!(
         !log.iter().any(|l| l.contains("discharging")),
         "a managed node must not fill before configure:\n{}",
         log.join("\n")
     );
 
-    let out = Command::new(python())
-        .arg(manifest_dir().join("tests/python/lifecycle_peer_test.py"))
-        .args(["--domain", &domain.to_string()])
-        .output()
-        .expect("run the Python peer");
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    eprintln!("{}", String::from_utf8_lossy(&out.stderr));
+    let (peer_passed, text) = peer_output("lifecycle_peer_test.py", domain, &[]);
 
     // The shutdown transition ends the process by itself.
-    let end = Instant::now() + Duration::from_secs(20);
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if Instant::now() > end {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    log.extend(rx.try_iter());
-    assert!(out.status.success(), "Python peer failed:\n{text}");
+    let status = node.try_wait_exit(Duration::from_secs(20));
+    log.extend(node.log.try_iter());
+    assert!(peer_passed, "Python peer failed:\n{text}");
     let status = status.unwrap_or_else(|| {
         panic!(
             "the node did not exit within 20 s of the shutdown transition:\n{}",

@@ -33,6 +33,9 @@ pub fn fast_silo_args() -> Vec<String> {
     .collect()
 }
 
+/// `--set` of an insert that moves fast enough for a test to see it arrive.
+pub const FAST_INSERT: [&str; 2] = ["--set", "insert.max_angle_rate_deg_per_s=300"];
+
 /// A domain of its own per test process and test, so parallel runs do not mix.
 pub fn domain(offset: u16) -> u16 {
     120 + (std::process::id() % 50) as u16 * 2 + offset
@@ -113,24 +116,36 @@ impl Node {
         env: &[(String, String)],
     ) -> Node {
         let mut node = Node::spawn_env(domain, extra, ros_args, env);
-        let end = Instant::now() + Duration::from_secs(150);
+        node.startup = node.wait_for_line("start discharging", Duration::from_secs(150), |l| {
+            l.contains("silo_dem::ros::solver") && l.contains("discharging")
+        });
+        node
+    }
+
+    /// Reads stderr until a line is `ready`; the lines read, that one included. Fails the test
+    /// (killing the node) when none is `within` the time, saying the node did not `what`.
+    pub fn wait_for_line(
+        &mut self,
+        what: &str,
+        within: Duration,
+        ready: impl Fn(&str) -> bool,
+    ) -> Vec<String> {
+        let end = Instant::now() + within;
         let mut seen = Vec::new();
         loop {
             let left = end.saturating_duration_since(Instant::now());
-            match node.log.recv_timeout(left) {
+            match self.log.recv_timeout(left) {
                 Ok(line) => {
-                    let ready =
-                        line.contains("silo_dem::ros::solver") && line.contains("discharging");
+                    let done = ready(&line);
                     seen.push(line);
-                    if ready {
-                        node.startup = seen;
-                        return node;
+                    if done {
+                        return seen;
                     }
                 }
                 Err(_) => {
-                    let _ = node.child.kill();
+                    let _ = self.child.kill();
                     panic!(
-                        "the node did not start discharging within 150 s:\n{}",
+                        "the node did not {what} within {within:?}:\n{}",
                         seen.join("\n")
                     );
                 }
@@ -138,21 +153,30 @@ impl Node {
         }
     }
 
-    /// Waits for the process to end by itself; its exit status and whole stderr.
-    pub fn wait_exit(mut self, timeout: Duration) -> (std::process::ExitStatus, String) {
+    /// Waits up to `timeout` for the process to end by itself (`None`: it has not).
+    pub fn try_wait_exit(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
         let end = Instant::now() + timeout;
         loop {
             if let Some(status) = self.child.try_wait().expect("wait for the node") {
                 // The reader thread ends with the pipe.
                 std::thread::sleep(Duration::from_millis(100));
-                return (status, self.drain_log());
+                return Some(status);
             }
-            assert!(
-                Instant::now() < end,
+            if Instant::now() >= end {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Waits for the process to end by itself; its exit status and whole stderr.
+    pub fn wait_exit(mut self, timeout: Duration) -> (std::process::ExitStatus, String) {
+        match self.try_wait_exit(timeout) {
+            Some(status) => (status, self.drain_log()),
+            None => panic!(
                 "the node did not exit within {timeout:?}; log:\n{}",
                 self.drain_log()
-            );
-            std::thread::sleep(Duration::from_millis(50));
+            ),
         }
     }
 
@@ -180,14 +204,21 @@ impl Drop for Node {
 
 /// Runs a peer script of tests/python to the end and asserts it passed.
 pub fn run_peer(script: &str, domain: u16, args: &[&str]) {
+    let (passed, text) = peer_output(script, domain, args);
+    assert!(passed, "Python peer {script} failed:\n{text}");
+}
+
+/// Runs a peer script of tests/python to the end: whether it passed, and its stdout (printed,
+/// and its stderr too).
+pub fn peer_output(script: &str, domain: u16, args: &[&str]) -> (bool, String) {
     let out = Command::new(python())
         .arg(manifest_dir().join("tests/python").join(script))
         .args(["--domain", &domain.to_string()])
         .args(args)
         .output()
         .expect("run the Python peer");
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
     println!("{text}");
     eprintln!("{}", String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "Python peer {script} failed:\n{text}");
+    (out.status.success(), text)
 }
