@@ -7,7 +7,10 @@
 //!
 //! The bounds are generous for a loaded 2-core host; the stop itself is one step.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::scratch::scratch;
+use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -18,13 +21,6 @@ const STOP_BOUND: Duration = Duration::from_millis(1500);
 
 /// One run at a time: they share the two cores, and the timing bounds need them.
 static SERIAL: Mutex<()> = Mutex::new(());
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn signal(child: &Child, name: &str) -> Instant {
     let sent = Instant::now();

@@ -2,6 +2,8 @@
 //! a read-only directory, a path that is a file, a path under a file; for simulate's --out,
 //! --record and --record-bag, study's --out, and the node's --record and --record-bag.
 
+mod common;
+
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -10,13 +12,14 @@ use std::time::{Duration, Instant};
 /// Far below a fill (minutes): the check comes before it.
 const AT_ONCE: Duration = Duration::from_secs(3);
 
+/// [`common::scratch::scratch`], once the read-only directories a previous run left are
+/// writable again (or they would stay).
 fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    if dir.exists() {
-        make_writable(&dir);
-        std::fs::remove_dir_all(&dir).unwrap();
+    let old = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    if old.exists() {
+        make_writable(&old);
     }
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch::scratch(name);
     // Others (the unprivileged user of read_only_dir) must reach into it.
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).unwrap();
     dir
