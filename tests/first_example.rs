@@ -1,25 +1,12 @@
 //! The first example (examples/bouncing_sphere.rs) builds and runs, and the rebound it prints
 //! is the analytic one: e² of the drop height.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
 /// Builds and runs an example with the cargo, profile and target directory of this test, so
 /// that the binary run is never a stale one lying in target/.
 fn run_example(name: &str) -> String {
-    let exe = std::env::current_exe().expect("test binary path");
-    // target/<profile>/deps/<test binary>
-    let profile_dir = exe.parent().and_then(Path::parent).expect("profile dir");
-    let target_dir = profile_dir.parent().expect("target dir");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["run", "--quiet", "--example", name, "--manifest-path"])
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(target_dir);
-    if profile_dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
+    let mut cmd = common::examples::cargo_like_this_test(&["run", "--quiet", "--example", name]);
     let out = cmd.output().expect("run cargo run --example");
     assert!(
         out.status.success(),

@@ -154,19 +154,7 @@ fn recording_is_read_back_by_the_python_readers() {
 
 #[test]
 fn kill_9_keeps_every_complete_chunk() {
-    // `cargo test` builds the examples next to the test binary's directory.
-    let exe = std::env::current_exe().unwrap();
-    let example = exe
-        .parent()
-        .and_then(Path::parent)
-        .unwrap()
-        .join("examples")
-        .join("record_forever");
-    assert!(
-        example.exists(),
-        "{} not built (run through cargo test)",
-        example.display()
-    );
+    let example = common::examples::example("record_forever");
     let dir = scratch("kill9");
     let file = dir.join("killed.mcap");
     let sent = dir.join("sent.jsonl");

@@ -35,15 +35,7 @@ fn silo_dem(args: &[&Path]) -> Output {
 /// Runs examples/record_forever into `out` (a file, or a bag directory) and kills it with
 /// SIGKILL after 2.2 s, i.e. with chunks on disk and one still open.
 fn record_and_kill(out: &Path, sent: &Path) {
-    // `cargo test` builds the examples next to the test binary's directory.
-    let exe = std::env::current_exe().unwrap();
-    let example = exe
-        .parent()
-        .and_then(Path::parent)
-        .unwrap()
-        .join("examples")
-        .join("record_forever");
-    assert!(example.exists(), "{} not built", example.display());
+    let example = common::examples::example("record_forever");
     let mut child = Command::new(&example)
         .arg(out)
         .arg(sent)

@@ -7,14 +7,15 @@
 //! not build examples, and a binary found lying in target/ could be stale. The rebuild is a
 //! no-op when `cargo test` already built them.
 //!
-//! The Python test needs a Python with `iceoryx2==0.10.0` and `numpy`: set `SILO_DEM_PYTHON`
-//! to its interpreter (e.g. a venv's bin/python); otherwise `python3` is tried, and the test
-//! is skipped (with a note on stderr) when the import fails.
+//! The Python tests need a Python with `iceoryx2==0.10.0` and `numpy`: set `SILO_DEM_PYTHON`
+//! to its interpreter (e.g. a venv's bin/python); without it they fail (a skipped real-reader
+//! test must not pass).
+
+mod common;
 
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use silo_dem::shm::{FrameHeader, FrameSample, ParticleSubscriber, SELECTION_ACTIVE};
@@ -22,28 +23,6 @@ use silo_dem::shm::{FrameHeader, FrameSample, ParticleSubscriber, SELECTION_ACTI
 // The synthetic publisher's box (examples/shm_publisher.rs).
 const HALF_WIDTH: f64 = 0.1;
 const HEIGHT: f64 = 0.4;
-
-fn examples_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test binary path");
-        // target/<profile>/deps/<test binary>
-        let profile_dir = exe.parent().and_then(Path::parent).expect("profile dir");
-        let target_dir = profile_dir.parent().expect("target dir");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "--examples", "--manifest-path"])
-            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml"))
-            .arg("--target-dir")
-            .arg(target_dir);
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            cmd.arg("--release");
-        }
-        let status = cmd.status().expect("run cargo build --examples");
-        assert!(status.success(), "cargo build --examples failed");
-        profile_dir.join("examples")
-    })
-}
 
 /// Kills the child on drop so a failing test leaves no publisher behind.
 struct ChildGuard(Child);
@@ -59,7 +38,7 @@ fn unique_service(tag: &str) -> String {
 }
 
 fn spawn_example(name: &str, args: &[&str]) -> ChildGuard {
-    let child = Command::new(examples_dir().join(name))
+    let child = Command::new(common::examples::example(name))
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -230,23 +209,14 @@ fn publisher_restarts_after_kill9() {
         .is_some());
 }
 
-fn python() -> Option<String> {
-    let py = std::env::var("SILO_DEM_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&py)
-        .args(["-c", "import iceoryx2, numpy"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    ok.then_some(py)
+/// The Python consumer's interpreter: a skipped real-reader test must not count as passing.
+fn python() -> String {
+    common::python::python_importing("iceoryx2, numpy")
 }
 
 #[test]
 fn python_consumer_reads_frames() {
-    // A skipped real-reader test must not count as passing.
-    let py = python().expect(
-        "SILO_DEM_PYTHON must name a Python with iceoryx2 and numpy: run `bash tests/run.sh`",
-    );
+    let py = python();
     let service = unique_service("python");
     let _publisher = spawn_publisher(&service, "20");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/particle_monitor.py");
@@ -277,9 +247,7 @@ fn python_consumer_reads_frames() {
 /// default `silo-dem node`.
 #[test]
 fn python_consumer_waits_for_its_publisher_and_says_so() {
-    let py = python().expect(
-        "SILO_DEM_PYTHON must name a Python with iceoryx2 and numpy: run `bash tests/run.sh`",
-    );
+    let py = python();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/particle_monitor.py");
     let service = unique_service("absent");
     let out = Command::new(&py)

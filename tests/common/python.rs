@@ -18,6 +18,22 @@ pub fn python() -> String {
     }
 }
 
+/// [`python`], once it is seen to import `modules` (e.g. `"iceoryx2, numpy"`); fails the test
+/// naming them otherwise.
+pub fn python_importing(modules: &str) -> String {
+    let py = python();
+    let imports = Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        imports,
+        "SILO_DEM_PYTHON={py} cannot import {modules}: run `bash tests/run.sh`, or install \
+         tests/python/requirements.txt into it"
+    );
+    py
+}
+
 /// Runs `tests/python/<script>` with `args` then `extra`; fails the test on a non-zero exit.
 pub fn run_python(py: &str, script: &str, args: &[&Path], extra: &[&str]) {
     let script = Path::new(env!("CARGO_MANIFEST_DIR"))
