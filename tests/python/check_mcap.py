@@ -22,6 +22,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Metadata
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
+from verdict import report
 
 CDR_LE = b"\x00\x01\x00\x00"
 
@@ -193,11 +194,7 @@ def main(argv):
         errors = (check_truncated if truncated else check_complete)(argv[1], argv[2])
     except Exception as exc:  # a reader refusing the file is a failure, not a crash
         errors = [f"{type(exc).__name__}: {exc}"]
-    for e in errors:
-        print("FAIL:", e, file=sys.stderr)
-    if not errors:
-        print("OK")
-    return 1 if errors else 0
+    return report(errors)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from check_mcap import diff, plain, read_sent
+from verdict import report
 
 
 def complete_messages(path):
@@ -87,11 +88,7 @@ def main(argv):
         count = re.search(r"^message_count: (\d+)$", rosbag2[0].metadata["serialized_metadata"], re.M)
         if count is None or int(count.group(1)) != len(got):
             errors.append(f"rosbag2 metadata counts {count and count.group(1)}, not {len(got)}")
-    for e in errors:
-        print("FAIL:", e, file=sys.stderr)
-    if not errors:
-        print("OK")
-    return 1 if errors else 0
+    return report(errors)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from pathlib import Path
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore
+from verdict import report
 
 
 def count(path):
@@ -59,11 +60,7 @@ def main(argv):
             expected = {t: len(v["messages"]) for t, v in data["topics"].items()}
         if expected != from_file:
             errors.append(f"expected counts {expected}")
-    for e in errors:
-        print("FAIL:", e, file=sys.stderr)
-    if not errors:
-        print("OK")
-    return 1 if errors else 0
+    return report(errors)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import sys
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
+from verdict import report
 
 NODE = "/silo_dem"
 WALL, DISCHARGE, INSERT, PARTICLES = (f"{NODE}/{t}" for t in ("wall_pressure", "discharge_rate", "insert", "particles"))
@@ -306,11 +307,7 @@ def main(argv):
         import traceback
         traceback.print_exc()
         errors = [f"{type(exc).__name__}: {exc}"]
-    for e in errors:
-        print("FAIL:", e, file=sys.stderr)
-    if not errors:
-        print("OK")
-    return 1 if errors else 0
+    return report(errors)
 
 
 if __name__ == "__main__":
