@@ -77,20 +77,7 @@ fn cylindrical_bin_wall_pressure_saturates_with_depth() {
     // outlet spans 69 % of the bin's cross-section, so most of the column rests on the plug
     // and slides along the bin wall when the plug goes down (over a wide conical hopper the
     // column would stay put and carry no wall friction).
-    let plug = silo.plug;
-    silo.world.walls.get_mut(plug).velocity = silo_dem::vec3(0.0, 0.0, -0.025);
-    for _ in 0..(0.2 / config.time_step_s) as usize {
-        silo.step().unwrap();
-    }
-    silo.world.walls.get_mut(plug).velocity = silo_dem::Vector3::zeros();
-    for _ in 0..(0.1 / config.time_step_s) as usize {
-        silo.step().unwrap();
-    }
-    let _ = measure::bin_pressure(&mut silo);
-    for _ in 0..(0.15 / config.time_step_s) as usize {
-        silo.step().unwrap();
-    }
-    let (centres, left, right) = measure::bin_pressure(&mut silo);
+    let (centres, left, right) = janssen_fit::mobilised_bin_pressure(&mut silo, 0.025, 0.1, 0.15);
     assert_eq!(
         left, right,
         "one bin wall: left and right are the ring values"

@@ -6,7 +6,6 @@ mod common;
 use common::janssen_fit;
 
 use silo_dem::config::Config;
-use silo_dem::measure;
 use silo_dem::scenario::silo::Silo;
 
 #[test]
@@ -21,24 +20,8 @@ fn bin_wall_pressure_saturates_with_depth() {
     config.fill.cache_dir = "target/silo-dem-fills".into();
     config.fill.max_settle_time_s = 1.5;
     let mut silo = Silo::filled(&config, |_, _| {}).unwrap();
-    // Janssen's law needs the wall friction mobilised: the column must have slid down along
-    // the walls, as it does while a silo is filled. Lower the plug by 2 mm (a quarter of a
-    // diameter, so nothing leaks past it), then hold it.
-    let plug = silo.plug;
-    silo.world.walls.get_mut(plug).velocity = silo_dem::vec3(0.0, 0.0, -0.01);
-    for _ in 0..(0.2 / config.time_step_s) as usize {
-        silo.step().unwrap();
-    }
-    silo.world.walls.get_mut(plug).velocity = silo_dem::Vector3::zeros();
-    for _ in 0..(0.2 / config.time_step_s) as usize {
-        silo.step().unwrap();
-    }
-    let _ = measure::bin_pressure(&mut silo);
-    let steps = (0.2 / config.time_step_s) as usize;
-    for _ in 0..steps {
-        silo.step().unwrap();
-    }
-    let (centres, left, right) = measure::bin_pressure(&mut silo);
+    // Lower the plug by 2 mm (a quarter of a diameter, so nothing leaks past it), then hold it.
+    let (centres, left, right) = janssen_fit::mobilised_bin_pressure(&mut silo, 0.01, 0.2, 0.2);
     let top = silo.fill_top;
     let layout = silo.layout.clone();
     let area = 0.5 * (layout.width + layout.outlet_width) * layout.hopper_height

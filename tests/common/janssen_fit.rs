@@ -1,5 +1,37 @@
 //! Least-squares fit of Janssen's saturation law p(h) = p_sat (1 − exp(−h/λ)) to a measured
-//! wall-pressure profile (depth below the surface, pressure).
+//! wall-pressure profile (depth below the surface, pressure), and the bin pressure it is fitted
+//! to once the wall friction is mobilised.
+
+use silo_dem::measure;
+use silo_dem::scenario::silo::Silo;
+
+/// The bin-wall pressure (segment centres, left, right) of a filled silo once the wall
+/// friction is mobilised: Janssen's law needs the column to have slid down along the walls, as
+/// it does while a silo is filled. The plug goes down at `plug_speed` (m/s) for 0.2 s and is
+/// held for `hold_s`; the pressure is then averaged over `window_s`.
+pub fn mobilised_bin_pressure(
+    silo: &mut Silo,
+    plug_speed: f64,
+    hold_s: f64,
+    window_s: f64,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let time_step_s = silo.config.time_step_s;
+    let plug = silo.plug;
+    silo.world.walls.get_mut(plug).velocity = silo_dem::vec3(0.0, 0.0, -plug_speed);
+    for _ in 0..(0.2 / time_step_s) as usize {
+        silo.step().unwrap();
+    }
+    silo.world.walls.get_mut(plug).velocity = silo_dem::Vector3::zeros();
+    for _ in 0..(hold_s / time_step_s) as usize {
+        silo.step().unwrap();
+    }
+    // Starts the averaging window.
+    let _ = measure::bin_pressure(silo);
+    for _ in 0..(window_s / time_step_s) as usize {
+        silo.step().unwrap();
+    }
+    measure::bin_pressure(silo)
+}
 
 pub struct JanssenFit {
     /// Janssen length λ (m).
