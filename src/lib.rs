@@ -32,6 +32,7 @@ pub mod ros;
 pub mod scenario;
 #[cfg(feature = "shm")]
 pub mod shm;
+pub mod silo_figures;
 pub mod silo_geometry;
 pub mod simulate;
 pub mod snapshot;

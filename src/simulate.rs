@@ -11,8 +11,8 @@ use crate::config::{Config, ParameterValue, SiloGeometry};
 use crate::error::ConfigError;
 use crate::math::Real;
 use crate::measure::{self, VelocityField};
-use crate::report::output::{self, ParticleFrame};
 use crate::scenario::silo::{InsertShape, Silo, SiloError};
+use crate::silo_figures::{self as output, ParticleFrame};
 use crate::snapshot::Telemetry;
 
 #[derive(Debug, Error)]

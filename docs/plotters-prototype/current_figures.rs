@@ -1,6 +1,6 @@
 //! Times silo-dem's own figure stack on the same synthetic data as the plotters prototype.
 use silo_dem::config::Config;
-use silo_dem::report::output::{flow_pattern_png, lines_png, ParticleFrame};
+use silo_dem::silo_figures::{flow_pattern_png, lines_png, ParticleFrame};
 use silo_dem::scenario::silo::SiloLayout;
 use std::path::Path;
 use std::time::Instant;

@@ -3,15 +3,19 @@
 //! Coordinates are in pixels with the origin at the top-left corner; pixel
 //! (i, j) covers the square [i, i+1) × [j, j+1), so its centre is at
 //! (i + 0.5, j + 0.5). Lines and circles are anti-aliased by the distance of
-//! each pixel centre from the shape's edge; rectangles, polygons and text are
-//! not, because they are axis-aligned or outlined on top.
+//! each pixel centre from the shape's edge; rectangles and polygons are not,
+//! because they are axis-aligned or outlined on top. Text is drawn by plotters
+//! with the embedded font ([`super::plot`]).
 
 use std::fs::File;
 use std::io::{self, BufWriter};
 use std::path::Path;
 
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use plotters::style::FontTransform;
+
 use super::color::Rgb;
-use super::font;
+use super::plot;
 
 /// Where a piece of text sits relative to its anchor point, along the reading direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,10 +34,10 @@ pub enum VAlign {
 }
 
 /// How to draw text: size, colour, alignment and direction.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextStyle {
-    /// Screen pixels per font pixel.
-    pub scale: u32,
+    /// Font size in pixels (ascent to descent).
+    pub size: f64,
     pub color: Rgb,
     pub h_align: HAlign,
     pub v_align: VAlign,
@@ -44,9 +48,9 @@ pub struct TextStyle {
 
 impl TextStyle {
     /// Horizontal text anchored at its top-left corner.
-    pub fn new(scale: u32, color: Rgb) -> Self {
+    pub fn new(size: f64, color: Rgb) -> Self {
         TextStyle {
-            scale: scale.max(1),
+            size: size.max(1.0),
             color,
             h_align: HAlign::Left,
             v_align: VAlign::Top,
@@ -115,6 +119,11 @@ impl Canvas {
     }
 
     /// Colour of pixel (x, y), or `None` outside the image.
+    /// The row-major RGB bytes, for plotters' bitmap backend.
+    pub(super) fn pixels_mut(&mut self) -> &mut [u8] {
+        &mut self.pixels
+    }
+
     pub fn pixel(&self, x: u32, y: u32) -> Option<Rgb> {
         if x >= self.width || y >= self.height {
             return None;
@@ -327,42 +336,30 @@ impl Canvas {
         self.polygon_outline(&head_points, 0.5, color);
     }
 
-    /// Draw `text` anchored at (x, y) according to `style`.
+    /// Draw `text` anchored at (x, y) according to `style`, antialiased, with the embedded font.
     pub fn text(&mut self, x: f64, y: f64, text: &str, style: &TextStyle) {
-        let scale = style.scale.max(1);
-        let length = font::text_width(text, scale) as f64;
-        let thickness = font::text_height(scale) as f64;
-        // Offsets of the text box along (u) and across (v) the reading direction.
-        let u0 = match style.h_align {
-            HAlign::Left => 0.0,
-            HAlign::Centre => -length / 2.0,
-            HAlign::Right => -length,
-        };
-        let v0 = match style.v_align {
-            VAlign::Top => 0.0,
-            VAlign::Middle => -thickness / 2.0,
-            VAlign::Bottom => -thickness,
-        };
-        let (x, y) = (x.round() as i64, y.round() as i64);
-        let (u0, v0) = (u0.round() as i64, v0.round() as i64);
-        let s = scale as i64;
-        for (index, ch) in text.chars().enumerate() {
-            for column in 0..font::GLYPH_WIDTH {
-                for row in 0..font::GLYPH_HEIGHT {
-                    if !font::is_inked(ch, column, row) {
-                        continue;
-                    }
-                    let u = u0 + (index as i64 * font::ADVANCE as i64 + column as i64) * s;
-                    let v = v0 + row as i64 * s;
-                    let (px, py) = if style.vertical {
-                        (x + v, y - u - s)
-                    } else {
-                        (x + u, y + v)
-                    };
-                    self.fill_pixels(px, py, px + s, py + s, style.color);
-                }
-            }
+        if text.is_empty() || !x.is_finite() || !y.is_finite() {
+            return;
         }
+        let h_pos = match style.h_align {
+            HAlign::Left => HPos::Left,
+            HAlign::Centre => HPos::Center,
+            HAlign::Right => HPos::Right,
+        };
+        let v_pos = match style.v_align {
+            VAlign::Top => VPos::Top,
+            VAlign::Middle => VPos::Center,
+            VAlign::Bottom => VPos::Bottom,
+        };
+        let mut font = plot::font(style.size, style.color).pos(Pos::new(h_pos, v_pos));
+        if style.vertical {
+            font = font.transform(FontTransform::Rotate270);
+        }
+        let at = (x.round() as i32, y.round() as i32);
+        self.draw_with_plotters(|root| {
+            root.draw_text(text, &font, at)?;
+            Ok(())
+        });
     }
 
     /// Write the image as an 8-bit RGB PNG.

@@ -9,7 +9,7 @@ use super::charts::{
     nice_range, nice_ticks, BarChart, FieldPlot, Figure, LineChart, ParticleScene,
 };
 use super::color::{self, ColorMap, Rgb};
-use super::font;
+use super::plot;
 
 /// A decoded RGB image.
 struct Image {
@@ -89,19 +89,22 @@ fn count_not(image: &Image, x0: u32, y0: u32, x1: u32, y1: u32, background: Rgb)
 }
 
 #[test]
-fn every_printable_glyph_has_ink_except_space() {
-    for c in '!'..='~' {
-        let inked = (0..5).any(|col| (0..7).any(|row| font::is_inked(c, col, row)));
-        assert!(inked, "glyph {c:?} is blank");
+fn embedded_font_measures_and_inks_text() {
+    let narrow = plot::text_width("iii", 15.0);
+    let wide = plot::text_width("WWW", 15.0);
+    assert!(narrow > 3.0 && wide > 2.0 * narrow, "{narrow} vs {wide}");
+    assert!((plot::text_width("WWW", 30.0) - 2.0 * wide).abs() <= 2.0);
+    assert_eq!(plot::text_width("", 15.0), 0.0);
+    // Antialiased: the text leaves partly covered pixels, not just ink and paper.
+    let mut canvas = Canvas::new(80, 30, Rgb::WHITE);
+    canvas.text(5.0, 5.0, "silo 0.25", &TextStyle::new(15.0, Rgb::BLACK));
+    let mut shades = std::collections::BTreeSet::new();
+    for y in 0..30 {
+        for x in 0..80 {
+            shades.insert(canvas.pixel(x, y).unwrap().0);
+        }
     }
-    assert!(font::glyph(' ').iter().all(|&column| column == 0));
-    assert_ne!(
-        font::glyph('é'),
-        font::glyph(' '),
-        "unknown characters must stay visible"
-    );
-    assert_eq!(font::text_width("ab", 2), 22);
-    assert_eq!(font::text_width("", 2), 0);
+    assert!(shades.len() > 10, "{} grey levels", shades.len());
 }
 
 #[test]
@@ -149,31 +152,27 @@ fn clipping_keeps_drawing_inside() {
 #[test]
 fn text_is_anchored_and_rotated() {
     let mut canvas = Canvas::new(200, 120, Rgb::WHITE);
-    let right = TextStyle::new(2, Rgb::BLACK).align(HAlign::Right, VAlign::Top);
+    let right = TextStyle::new(16.0, Rgb::BLACK).align(HAlign::Right, VAlign::Top);
     canvas.text(150.0, 10.0, "0.25", &right);
-    let up = TextStyle::new(2, Rgb::BLACK)
+    let up = TextStyle::new(16.0, Rgb::BLACK)
         .align(HAlign::Centre, VAlign::Top)
         .vertical();
     canvas.text(20.0, 70.0, "WWW", &up);
     let image = round_trip(&canvas, "text");
-    let width = font::text_width("0.25", 2);
-    assert!(count_not(&image, 150 - width, 10, 150, 24, Rgb::WHITE) > 20);
+    let width = plot::text_width("0.25", 16.0) as u32;
+    assert!(count_not(&image, 150 - width, 4, 150, 28, Rgb::WHITE) > 20);
     assert_eq!(
-        count_not(&image, 150, 0, 200, 40, Rgb::WHITE),
+        count_not(&image, 151, 0, 200, 40, Rgb::WHITE),
         0,
         "nothing right of the anchor"
     );
-    assert_eq!(
-        count_not(&image, 0, 0, 200, 9, Rgb::WHITE),
-        0,
-        "nothing above the anchor"
-    );
-    // Rotated text is 14 pixels wide and its length runs up and down.
-    let length = font::text_width("WWW", 2);
+    // Rotated text lies right of its anchor (its top is on the left) and runs up and down.
+    let length = plot::text_width("WWW", 16.0) as u32;
     let (top, bottom) = (70 - length / 2, 70 + length / 2);
-    assert!(count_not(&image, 20, top, 34, bottom, Rgb::WHITE) > 40);
-    assert_eq!(count_not(&image, 34, 40, 100, 120, Rgb::WHITE), 0);
-    assert_eq!(count_not(&image, 0, bottom + 1, 100, 120, Rgb::WHITE), 0);
+    assert!(count_not(&image, 16, top, 40, bottom, Rgb::WHITE) > 40);
+    assert_eq!(count_not(&image, 0, 40, 14, 120, Rgb::WHITE), 0);
+    assert_eq!(count_not(&image, 40, 40, 100, 120, Rgb::WHITE), 0);
+    assert_eq!(count_not(&image, 0, bottom + 2, 100, 120, Rgb::WHITE), 0);
 }
 
 #[test]
@@ -417,4 +416,83 @@ fn far_off_data_and_tiny_images_do_not_hang_or_panic() {
     BarChart::new("", "", "").size(5, 5).render();
     ParticleScene::new("").max_size(3, 3).render();
     FieldPlot::new("", (0, 0), (0.0, 0.0), (0.1, 0.1), &[]).render();
+}
+
+#[test]
+fn figures_are_byte_stable_for_the_same_input() {
+    let png_bytes = |figure: &Figure, name: &str| {
+        let path = temp_png(name);
+        figure.save_png(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        bytes
+    };
+    let x: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
+    let y: Vec<f64> = x.iter().map(|t| (3.0 * t).sin()).collect();
+    let mut chart = LineChart::new("stable", "t (s)", "y");
+    chart.series("sin", &x, &y);
+    let mut bars = BarChart::new("stable", "segment", "p (Pa)");
+    bars.group("a", &[1.0, 2.0, 3.0]);
+    let mut scene = ParticleScene::new("stable");
+    scene.particles(&[0.0, 0.05], &[0.0, 0.05], &[0.01, 0.02], &[0, 1]);
+    let renders: [(&str, &dyn Fn() -> Figure); 3] = [
+        ("stable_line", &|| chart.render()),
+        ("stable_bar", &|| bars.render()),
+        ("stable_scene", &|| scene.render()),
+    ];
+    for (name, render) in renders {
+        let first = png_bytes(&render(), &format!("{name}_1"));
+        assert_eq!(first, png_bytes(&render(), &format!("{name}_2")), "{name}");
+    }
+}
+
+#[test]
+fn axes_put_grid_lines_ticks_and_labels_at_the_tick_values() {
+    // Plotters draws the axes at our tick values: they must land where the plot area says.
+    let mut chart = LineChart::new("", "x", "y");
+    chart.series("", &[0.0, 20.0], &[0.0, 0.0]);
+    chart.x_range(0.0, 20.0).y_range(0.0, 20.0);
+    let figure = chart.render();
+    let image = figure_round_trip(&figure, "axes");
+    let area = figure.area;
+    let grid = Rgb(228, 228, 228);
+    // 10 is a multiple of every nice step this axis can get (1, 2, 5, 10); 10.5 of none.
+    let (px, py) = area.to_pixel(3.3, 10.0);
+    assert!(
+        near_color(&image, px, py, grid, Rgb::WHITE),
+        "grid at y = 10"
+    );
+    let (px, py) = area.to_pixel(3.3, 10.5);
+    assert_eq!(image.at(px, py), Rgb::WHITE, "no grid between ticks");
+    let (px, py) = area.to_pixel(10.0, 13.3);
+    assert!(
+        near_color(&image, px, py, grid, Rgb::WHITE),
+        "grid at x = 10"
+    );
+    // The tick mark under the frame and its label below it.
+    let x = area.to_pixel(10.0, 0.0).0;
+    assert!(near_color(
+        &image,
+        x,
+        area.bottom + 4.0,
+        Rgb::BLACK,
+        Rgb::WHITE
+    ));
+    let label = count_not(
+        &image,
+        x as u32 - 12,
+        area.bottom as u32 + 8,
+        x as u32 + 12,
+        area.bottom as u32 + 30,
+        Rgb::WHITE,
+    );
+    assert!(label > 20, "label under the tick: {label} inked pixels");
+    let (mid_x, _) = area.to_pixel(10.5, 0.0);
+    assert!(!near_color(
+        &image,
+        mid_x,
+        area.bottom + 4.0,
+        Rgb::BLACK,
+        Rgb::WHITE
+    ));
 }

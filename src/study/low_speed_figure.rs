@@ -25,7 +25,7 @@ pub fn low_speed_cells_png(path: &Path, panels: &[(String, &LowSpeedZone)]) -> s
     let width = GAP_PX + panels.len().max(1) as u32 * (panel_w + GAP_PX);
     let height = TOP_PX + nz * CELL_PX + BOTTOM_PX;
     let mut canvas = Canvas::new(width, height, Rgb::WHITE);
-    let ink = TextStyle::new(2, Rgb::BLACK);
+    let ink = TextStyle::new(16.0, Rgb::BLACK);
     canvas.text(
         GAP_PX as f64,
         8.0,
@@ -68,13 +68,13 @@ pub fn low_speed_cells_png(path: &Path, panels: &[(String, &LowSpeedZone)]) -> s
             centre,
             (TOP_PX - 6) as f64,
             label,
-            &TextStyle::new(1, Rgb::BLACK).align(HAlign::Centre, VAlign::Bottom),
+            &TextStyle::new(11.0, Rgb::BLACK).align(HAlign::Centre, VAlign::Bottom),
         );
         canvas.text(
             centre,
             (bottom + 6) as f64,
             &format!("{:.1} %", 100.0 * zone.reference().unwrap_or(0.0)),
-            &TextStyle::new(2, Rgb::BLACK).align(HAlign::Centre, VAlign::Top),
+            &TextStyle::new(16.0, Rgb::BLACK).align(HAlign::Centre, VAlign::Top),
         );
     }
     canvas.save_png(path)

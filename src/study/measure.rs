@@ -9,7 +9,7 @@ use serde_json::Value as Json;
 use crate::config::Config;
 use crate::math::Real;
 use crate::measure::batch_means::standard_error;
-use crate::report::output::ParticleFrame;
+use crate::silo_figures::ParticleFrame;
 
 use super::low_speed_zone::LowSpeedZone;
 use super::significance::Estimate;

@@ -1,5 +1,7 @@
 //! Grouped bar charts over named categories.
 
+use plotters::prelude::{Color, PathElement, Rectangle};
+
 use super::*;
 
 /// Groups of bars over named categories, e.g. one group per case and one
@@ -106,28 +108,22 @@ impl BarChart {
             y_max,
         };
 
+        let labels = Labels {
+            title: &self.title,
+            x: &self.x_label,
+            y: &self.y_label,
+        };
+        let axes = Axes {
+            x_ticks: None,
+            y_ticks: &y_ticks,
+            x_grid: false,
+            y_grid: true,
+            labels: &labels,
+        };
         let mut canvas = Canvas::new(self.width, self.height, Rgb::WHITE);
-        draw_grid(&mut canvas, &area, &[], &y_ticks.values);
-        area.clip(&mut canvas);
-        let slot = 0.8 / self.groups.len().max(1) as f64;
-        for (g, (_, values)) in self.groups.iter().enumerate() {
-            for (c, &value) in values.iter().enumerate() {
-                if !value.is_finite() {
-                    continue;
-                }
-                let centre = c as f64 - 0.4 + (g as f64 + 0.5) * slot;
-                // A small gap between neighbouring bars keeps them apart.
-                let (x0, y0) = area.to_pixel(centre - 0.45 * slot, 0.0);
-                let (x1, y1) = area.to_pixel(centre + 0.45 * slot, value);
-                canvas.fill_rect(x0, y0, x1 - x0, y1 - y0, color::qualitative(g));
-            }
-        }
-        if y_min < 0.0 && y_max > 0.0 {
-            let zero = area.to_pixel(0.0, 0.0).1.floor();
-            canvas.fill_rect(area.left, zero, area.right - area.left, 1.0, INK);
-        }
-        canvas.reset_clip();
-        draw_frame(&mut canvas, &area, None, &y_ticks);
+        draw_axes(&mut canvas, &area, &axes, |chart| {
+            self.draw_bars(chart, &area)
+        });
         let label_style = if vertical {
             style(HAlign::Right, VAlign::Middle).vertical()
         } else {
@@ -136,15 +132,34 @@ impl BarChart {
         for (c, name) in names.iter().enumerate() {
             let px = area.to_pixel(c as f64, 0.0).0.floor();
             canvas.fill_rect(px, area.bottom + 1.0, 1.0, TICK_LENGTH, INK);
-            let y = area.bottom + 1.0 + TICK_LENGTH + GAP / 2.0;
+            let y = area.bottom + LABEL_DISTANCE;
             canvas.text(px + 0.5, y, name, &label_style);
         }
-        let labels = Labels {
-            title: &self.title,
-            x: &self.x_label,
-            y: &self.y_label,
-        };
         finish_with_legend(canvas, area, &labels, &entries)
+    }
+
+    /// The bars (cut at the axis range, NaN left out) and the zero line, with plotters.
+    fn draw_bars(&self, chart: &mut Chart, area: &PlotArea) -> DrawResult {
+        let slot = 0.8 / self.groups.len().max(1) as f64;
+        let clamp = |v: f64| v.clamp(area.y_min, area.y_max);
+        for (g, (_, values)) in self.groups.iter().enumerate() {
+            let color = plot::color(color::qualitative(g)).filled();
+            let bars = values.iter().enumerate().filter(|(_, v)| v.is_finite());
+            chart.draw_series(bars.map(|(c, &value)| {
+                let centre = c as f64 - 0.4 + (g as f64 + 0.5) * slot;
+                // A small gap between neighbouring bars keeps them apart.
+                let corners = [
+                    (centre - 0.45 * slot, clamp(0.0)),
+                    (centre + 0.45 * slot, clamp(value)),
+                ];
+                Rectangle::new(corners, color)
+            }))?;
+        }
+        if area.y_min < 0.0 && area.y_max > 0.0 {
+            let zero = vec![(area.x_min, 0.0), (area.x_max, 0.0)];
+            chart.draw_series(std::iter::once(PathElement::new(zero, plot::color(INK))))?;
+        }
+        Ok(())
     }
 
     pub fn save_png(&self, path: impl AsRef<Path>) -> io::Result<()> {

@@ -63,6 +63,20 @@ impl WorldFrame {
         }
     }
 
+    /// Tick marks, tick labels and axis labels around `area`, drawn by plotters (no grid: the
+    /// picture is the data).
+    fn draw_axes(&self, canvas: &mut Canvas, area: &PlotArea, x_ticks: &Ticks, z_ticks: &Ticks) {
+        let labels = self.labels();
+        let axes = Axes {
+            x_ticks: Some(x_ticks),
+            y_ticks: z_ticks,
+            x_grid: false,
+            y_grid: false,
+            labels: &labels,
+        };
+        draw_axes(canvas, area, &axes, |_| Ok(()));
+    }
+
     /// Bounding box of the shapes grown by the given boxes, padded by 3%.
     fn view_around(&self, boxes: impl Iterator<Item = [f64; 4]>) -> [f64; 4] {
         let points = self.shapes.iter().flat_map(|s| s.points.iter());
@@ -234,6 +248,7 @@ impl ParticleScene {
         let (area, x_ticks, z_ticks, width, height) = self.frame.layout(view, 0.0);
         let scale = (area.right - area.left) / (area.x_max - area.x_min);
         let mut canvas = Canvas::new(width, height, Rgb::WHITE);
+        self.frame.draw_axes(&mut canvas, &area, &x_ticks, &z_ticks);
         area.clip(&mut canvas);
         for p in &self.particles {
             let (px, py) = area.to_pixel(p.x, p.z);
@@ -243,8 +258,8 @@ impl ParticleScene {
         }
         draw_shapes(&mut canvas, &area, &self.frame.shapes);
         canvas.reset_clip();
-        draw_frame(&mut canvas, &area, Some(&x_ticks), &z_ticks);
-        draw_labels(&mut canvas, &area, &self.frame.labels());
+        draw_frame(&mut canvas, &area);
+        draw_title(&mut canvas, &area, &self.frame.title);
         Figure {
             canvas,
             area,
@@ -369,6 +384,7 @@ impl FieldPlot {
         let width = width.max(needed.ceil() as u32);
 
         let mut canvas = Canvas::new(width, height, Rgb::WHITE);
+        self.frame.draw_axes(&mut canvas, &area, &x_ticks, &z_ticks);
         area.clip(&mut canvas);
         let fraction = |v: f64| (v - v_min) / (v_max - v_min);
         for iz in 0..nz {
@@ -388,8 +404,8 @@ impl FieldPlot {
         }
         draw_shapes(&mut canvas, &area, &self.frame.shapes);
         canvas.reset_clip();
-        draw_frame(&mut canvas, &area, Some(&x_ticks), &z_ticks);
-        draw_labels(&mut canvas, &area, &self.frame.labels());
+        draw_frame(&mut canvas, &area);
+        draw_title(&mut canvas, &area, &self.frame.title);
         self.draw_color_bar(&mut canvas, &bar, &bar_ticks);
         Figure {
             canvas,

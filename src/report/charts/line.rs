@@ -141,9 +141,28 @@ impl LineChart {
             y_max,
         };
 
+        let labels = Labels {
+            title: &self.title,
+            x: &self.x_label,
+            y: &self.y_label,
+        };
+        let axes = Axes {
+            x_ticks: Some(&x_ticks),
+            y_ticks: &y_ticks,
+            x_grid: true,
+            y_grid: true,
+            labels: &labels,
+        };
         let mut canvas = Canvas::new(self.width, self.height, Rgb::WHITE);
-        draw_grid(&mut canvas, &area, &x_ticks.values, &y_ticks.values);
-        area.clip(&mut canvas);
+        draw_axes(&mut canvas, &area, &axes, |_| Ok(()));
+        self.draw_data(&mut canvas, &area);
+        finish_with_legend(canvas, area, &labels, &entries)
+    }
+
+    /// The lines (broken at NaN) and markers, antialiased at their true width by our canvas:
+    /// plotters strokes 1 px antialiased or wider lines as unantialiased polygons of uneven width.
+    fn draw_data(&self, canvas: &mut Canvas, area: &PlotArea) {
+        area.clip(canvas);
         for (i, series) in self.series.iter().enumerate() {
             let color = self.color_of(i);
             let mut run = Vec::new();
@@ -164,13 +183,6 @@ impl LineChart {
             }
         }
         canvas.reset_clip();
-        draw_frame(&mut canvas, &area, Some(&x_ticks), &y_ticks);
-        let labels = Labels {
-            title: &self.title,
-            x: &self.x_label,
-            y: &self.y_label,
-        };
-        finish_with_legend(canvas, area, &labels, &entries)
     }
 
     pub fn save_png(&self, path: impl AsRef<Path>) -> io::Result<()> {

@@ -4,8 +4,17 @@
 //! Every figure renders to a [`Figure`]: the drawn canvas plus the mapping
 //! from data to pixels, so callers can add their own marks on top and tests
 //! can find where the data landed. This file holds what every chart shares
-//! (plot areas, ticks, margins, frames, labels, legends); each kind of chart
+//! (plot areas, ticks, margins, axes, labels, legends); each kind of chart
 //! has its file: [`line`], [`bar`], [`field`] (particle scenes and fields).
+//!
+//! `plotters` draws the axes (tick marks, tick labels, axis labels, grid), all
+//! text, and the lines, markers and bars of line and bar charts. Our own
+//! [`Canvas`] code keeps what it draws better: the particles of a flow pattern
+//! as antialiased discs at their true radius (plotters' filled circles have
+//! stepped edges), the silo outline and insert as antialiased polylines, the
+//! field cells, arrows and colour bar. The layout (margins, equal aspect, the
+//! tick values) stays ours so figures keep their sizes and tests know where
+//! the data went.
 
 mod bar;
 mod field;
@@ -14,13 +23,18 @@ mod line;
 use std::io;
 use std::path::Path;
 
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::{BitMapBackend, Cartesian2d, ChartBuilder, ChartContext};
+use plotters::style::TRANSPARENT;
+
 use super::canvas::{Canvas, HAlign, TextStyle, VAlign};
 use super::color::{self, ColorMap, Rgb};
-use super::font;
+use super::plot::{self, DrawResult};
 
-/// Screen pixels per font pixel for all figure text: the 5x7 font at 2x is
-/// readable at ordinary figure sizes.
-const TEXT_SCALE: u32 = 2;
+/// Font size in pixels of tick labels, axis labels and legends; titles are a little larger.
+const TEXT_SIZE: f64 = 15.0;
+const TITLE_SIZE: f64 = 17.0;
 const PAD: f64 = 12.0;
 const GAP: f64 = 6.0;
 const TICK_LENGTH: f64 = 5.0;
@@ -29,11 +43,11 @@ const GRID: Rgb = Rgb(228, 228, 228);
 const COLOR_BAR_WIDTH: f64 = 18.0;
 
 fn text_height() -> f64 {
-    font::text_height(TEXT_SCALE) as f64
+    TEXT_SIZE
 }
 
 fn text_width(text: &str) -> f64 {
-    font::text_width(text, TEXT_SCALE) as f64
+    plot::text_width(text, TEXT_SIZE)
 }
 
 fn widest(labels: &[String]) -> f64 {
@@ -41,12 +55,44 @@ fn widest(labels: &[String]) -> f64 {
 }
 
 fn style(h_align: HAlign, v_align: VAlign) -> TextStyle {
-    TextStyle::new(TEXT_SCALE, INK).align(h_align, v_align)
+    TextStyle::new(TEXT_SIZE, INK).align(h_align, v_align)
 }
 
-/// Plot-area rectangle in pixels and the data range it shows. The frame is
-/// drawn on columns `left` and `right` and rows `top` and `bottom`, and the
-/// data range spans the centres of those frame pixels.
+/// A linear plotters axis whose tick marks and grid lines are our [`Ticks`]
+/// (plotters' own `with_key_points` has no label formatter for f64).
+#[derive(Clone)]
+struct TickedAxis {
+    linear: RangedCoordf64,
+    ticks: Vec<f64>,
+}
+
+impl Ranged for TickedAxis {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.linear.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        // Bold points only: no light (minor) grid lines.
+        match hint.weight().allow_light_points() {
+            true => Vec::new(),
+            false => self.ticks.clone(),
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.linear.range()
+    }
+}
+
+/// A plotters chart over a plot area, with our tick values as its key points.
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<TickedAxis, TickedAxis>>;
+
+/// Plot-area rectangle in pixels and the data range it shows: the data range
+/// spans the centres of columns `left` to `right` and rows `bottom` to `top`;
+/// the frame is drawn just outside them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlotArea {
     pub left: f64,
@@ -259,27 +305,30 @@ fn top_margin(title: &str) -> f64 {
         // Room for the top y tick label, which is centred on the frame.
         PAD + text_height() / 2.0
     } else {
-        PAD + text_height() + 2.0 * GAP
+        PAD + TITLE_SIZE + 2.0 * GAP
     }
 }
 
-/// From the bottom frame row to the bottom edge of the image.
+/// Plotters puts tick labels twice the tick length away from the axis.
+const LABEL_DISTANCE: f64 = 2.0 * TICK_LENGTH;
+
+/// From the bottom row of the plot area to the bottom edge of the image.
 fn bottom_margin(x_label: &str, tick_label_height: f64) -> f64 {
     let label = if x_label.is_empty() {
         0.0
     } else {
         GAP + text_height()
     };
-    1.0 + TICK_LENGTH + GAP / 2.0 + tick_label_height + label + PAD
+    (1.0 + LABEL_DISTANCE + tick_label_height + label + PAD).ceil()
 }
 
 fn left_margin(tick_labels: &[String], y_label: &str) -> f64 {
     let label = if y_label.is_empty() {
         0.0
     } else {
-        text_height() + 1.5 * GAP
+        text_height() + GAP
     };
-    (PAD + label + widest(tick_labels) + GAP / 2.0 + TICK_LENGTH).ceil()
+    (PAD + label + widest(tick_labels) + LABEL_DISTANCE + 1.0).ceil()
 }
 
 /// Room right of the frame: the legend, or at least half of the last x label.
@@ -287,45 +336,100 @@ fn right_margin(extra: f64) -> f64 {
     PAD + extra.max(text_width("00000") / 2.0)
 }
 
-fn draw_grid(canvas: &mut Canvas, area: &PlotArea, x_ticks: &[f64], y_ticks: &[f64]) {
-    for &x in x_ticks {
-        let px = area.to_pixel(x, area.y_min).0.floor();
-        canvas.fill_rect(px, area.top, 1.0, area.bottom - area.top, GRID);
-    }
-    for &y in y_ticks {
-        let py = area.to_pixel(area.x_min, y).1.floor();
-        canvas.fill_rect(area.left, py, area.right - area.left, 1.0, GRID);
-    }
+/// What the axes of a chart show: ticks (`None` for x when the caller labels
+/// the x axis itself, as bar charts do), grid lines, axis labels.
+struct Axes<'a> {
+    x_ticks: Option<&'a Ticks>,
+    y_ticks: &'a Ticks,
+    x_grid: bool,
+    y_grid: bool,
+    labels: &'a Labels<'a>,
 }
 
-/// Frame, tick marks and tick labels; `x_ticks` is `None` when the caller
-/// labels the x axis itself (bar charts).
-fn draw_frame(canvas: &mut Canvas, area: &PlotArea, x_ticks: Option<&Ticks>, y_ticks: &Ticks) {
-    let (w, h) = (area.right - area.left + 1.0, area.bottom - area.top + 1.0);
-    canvas.rect_outline(area.left, area.top, w, h, 1.0, INK);
-    for (&x, label) in x_ticks.iter().flat_map(|t| t.values.iter().zip(&t.labels)) {
-        let px = area.to_pixel(x, area.y_min).0.floor();
-        canvas.fill_rect(px, area.bottom + 1.0, 1.0, TICK_LENGTH, INK);
-        let y = area.bottom + 1.0 + TICK_LENGTH + GAP / 2.0;
-        canvas.text(px + 0.5, y, label, &style(HAlign::Centre, VAlign::Top));
-    }
-    for (&y, label) in y_ticks.values.iter().zip(&y_ticks.labels) {
-        let py = area.to_pixel(area.x_min, y).1.floor();
-        canvas.fill_rect(area.left - TICK_LENGTH, py, TICK_LENGTH, 1.0, INK);
-        let x = area.left - TICK_LENGTH - GAP / 2.0;
-        canvas.text(x, py + 0.5, label, &style(HAlign::Right, VAlign::Middle));
-    }
+fn tick_label(ticks: &Ticks, value: f64) -> String {
+    let index = ticks.values.iter().position(|&v| v == value);
+    index.map(|i| ticks.labels[i].clone()).unwrap_or_default()
 }
 
-fn draw_labels(canvas: &mut Canvas, area: &PlotArea, labels: &Labels) {
+/// Draws with plotters the axes around `area` (tick marks and labels at our
+/// tick values, axis labels, grid), then `data` on the chart, whose data
+/// coordinates map onto `area`. Nothing is clipped: `data` keeps to the
+/// axis ranges itself. The frame goes on last ([`draw_frame`]).
+fn draw_axes(
+    canvas: &mut Canvas,
+    area: &PlotArea,
+    axes: &Axes,
+    data: impl FnOnce(&mut Chart) -> DrawResult,
+) {
+    let (width, height) = (canvas.width() as f64, canvas.height() as f64);
+    let right = width - 1.0 - area.right;
+    let bottom = height - 1.0 - area.bottom - PAD;
+    // An image too small for its margins gets no axes rather than a broken layout.
+    if area.right <= area.left || area.bottom <= area.top || right < 0.0 || bottom < 0.0 {
+        return;
+    }
+    let left = (area.left - PAD).max(0.0);
+    let x_values = axes.x_ticks.map(|t| t.values.clone()).unwrap_or_default();
+    let y_values = axes.y_ticks.values.clone();
+    let x_format = |v: &f64| axes.x_ticks.map(|t| tick_label(t, *v)).unwrap_or_default();
+    let y_format = |v: &f64| tick_label(axes.y_ticks, *v);
+    let grid = plot::color(GRID);
+    let ink = plot::color(INK);
+    canvas.draw_with_plotters(|root| {
+        let mut chart = ChartBuilder::on(root)
+            .margin_top(area.top as u32)
+            .margin_right(right as u32)
+            .margin_bottom(PAD as u32)
+            .margin_left((area.left - left) as u32)
+            .x_label_area_size(bottom as u32)
+            .y_label_area_size(left as u32)
+            .build_cartesian_2d(
+                TickedAxis {
+                    linear: (area.x_min..area.x_max).into(),
+                    ticks: x_values,
+                },
+                TickedAxis {
+                    linear: (area.y_min..area.y_max).into(),
+                    ticks: y_values,
+                },
+            )?;
+        let mut mesh = chart.configure_mesh();
+        mesh.x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
+            .bold_line_style(grid)
+            .light_line_style(TRANSPARENT)
+            .axis_style(ink)
+            .set_all_tick_mark_size(TICK_LENGTH as i32)
+            .label_style(plot::font(TEXT_SIZE, INK))
+            .axis_desc_style(plot::font(TEXT_SIZE, INK));
+        if !axes.labels.x.is_empty() {
+            mesh.x_desc(axes.labels.x);
+        }
+        if !axes.labels.y.is_empty() {
+            mesh.y_desc(axes.labels.y);
+        }
+        if !axes.x_grid {
+            mesh.disable_x_mesh();
+        }
+        if !axes.y_grid {
+            mesh.disable_y_mesh();
+        }
+        mesh.draw()?;
+        data(&mut chart)
+    });
+}
+
+/// The frame: one pixel just outside the plot area, over plotters' axis lines.
+fn draw_frame(canvas: &mut Canvas, area: &PlotArea) {
+    let (w, h) = (area.right - area.left + 3.0, area.bottom - area.top + 3.0);
+    canvas.rect_outline(area.left - 1.0, area.top - 1.0, w, h, 1.0, INK);
+}
+
+/// The title, centred over the plot area.
+fn draw_title(canvas: &mut Canvas, area: &PlotArea, title: &str) {
     let middle_x = (area.left + area.right) / 2.0;
-    let middle_y = (area.top + area.bottom) / 2.0;
-    let title = style(HAlign::Centre, VAlign::Top);
-    canvas.text(middle_x, PAD, labels.title, &title);
-    let x_label = style(HAlign::Centre, VAlign::Bottom);
-    canvas.text(middle_x, canvas.height() as f64 - PAD, labels.x, &x_label);
-    let y_label = style(HAlign::Centre, VAlign::Top).vertical();
-    canvas.text(PAD, middle_y, labels.y, &y_label);
+    let style = TextStyle::new(TITLE_SIZE, INK).align(HAlign::Centre, VAlign::Top);
+    canvas.text(middle_x, PAD, title, &style);
 }
 
 /// The closing of a line or bar chart: title and axis labels, the legend right of the plot.
@@ -335,7 +439,8 @@ fn finish_with_legend(
     labels: &Labels,
     entries: &[LegendEntry],
 ) -> Figure {
-    draw_labels(&mut canvas, &area, labels);
+    draw_frame(&mut canvas, &area);
+    draw_title(&mut canvas, &area, labels.title);
     draw_legend(&mut canvas, area.right + 1.0 + 2.0 * GAP, area.top, entries);
     Figure {
         canvas,

@@ -1,10 +1,12 @@
-//! Files a run leaves behind: figures of the silo, CSV time series, VTK particle files.
+//! Files a `simulate` run leaves behind: figures of the silo (flow pattern, velocity field, the
+//! silo drawing, time series) and VTK particle files. Silo-specific, so kept out of [`crate::report`],
+//! which is a plotting library that knows nothing of the scenario.
 
 use std::io::Write;
 use std::path::Path;
 
-use super::{FieldPlot, LineChart, ParticleScene, Rgb};
 use crate::math::Real;
+use crate::report::{FieldPlot, LineChart, ParticleScene, Rgb};
 use crate::scenario::silo::{InsertShape, SiloLayout};
 
 /// Particle positions at one instant, enough to draw the flow pattern.
