@@ -6,7 +6,8 @@ use serde_json::Value as Json;
 
 use crate::error::ConfigError;
 
-use super::{format_range, Config, ParameterInfo, ParameterType, ParameterValue};
+use super::parameter::format_range;
+use super::{Config, ParameterInfo, ParameterType, ParameterValue};
 
 /// The most entries a list-valued key (`particles.diameters_m`) takes.
 pub const MAX_LIST_LEN: usize = 64;
