@@ -52,75 +52,24 @@ impl ForceStage<'_> {
         use std::sync::atomic::{AtomicBool, Ordering};
         let n = particles.len();
         let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
-        let a = StageArrays::split(n, particles, contacts, tally);
-        let StageArrays {
-            radius,
-            mass,
-            inverse_mass,
-            inverse_inertia,
-            material,
-            state,
-            first,
-            second,
-            deferred_offsets,
-            deferred_of,
-            layout,
-            wall_count,
-            reference,
-            segment_start,
-            ..
-        } = a;
+        let arrays = StageArrays::split(n, particles, contacts, tally);
         // Particle runs of the kick and drift and of the particle stage: the same runs, so
         // that a member finishes the particles it drifted.
         let run = self.chunk.clamp(1, n.max(1));
         let runs = n.div_ceil(run);
         let [drift, pairs, finish] = scratch.phases([runs, block_count, runs]);
         let (moved, unhealthy) = (AtomicBool::new(false), AtomicBool::new(false));
-        let position = SharedMut::new(a.position);
-        let velocity = SharedMut::new(a.velocity);
-        let angular_velocity = SharedMut::new(a.angular_velocity);
-        let force = SharedMut::new(a.force);
-        let torque = SharedMut::new(a.torque);
-        let worst_overlap = SharedMut::new(&mut worst_overlap[..n]);
-        let springs = SharedMut::new(a.spring);
-        let deferred = SharedMut::new(deferred);
-        let wall_slots = SharedMut::new(a.wall_contacts);
-        let tally_normal = SharedMut::new(a.tally_normal);
-        let tally_force = SharedMut::new(a.tally_force);
-        let half = 0.5 * self.dt;
+        let views = TeamViews::new(
+            arrays,
+            &mut worst_overlap[..n],
+            deferred,
+            run,
+            limit_sq,
+            overlap_limit,
+        );
         let member = |member: usize| {
-            // SAFETY (every `part_mut`, `part` and `whole` below): each unit's parts are
-            // its own particles, pairs, deferred slots, wall slots and tally rows, which no
-            // other unit of the same phase touches (blocks and runs do not overlap; a pair,
-            // its spring and its deferred slot belong to its first particle's block), and
-            // a unit is run by the one member that claimed it. What a phase reads whole is
-            // written in no unit of that phase (the drift writes positions and velocities,
-            // which the pairs read whole; the pairs write deferred halves, which the
-            // particle stage reads whole), and `Phase::run` returns only once every unit
-            // of its phase has run.
             drift.run(member, members, |u| {
-                let r = u * run..((u + 1) * run).min(n);
-                let part = integrator::DriftPart {
-                    force: unsafe { force.part(r.clone()) },
-                    torque: unsafe { torque.part(r.clone()) },
-                    inverse_mass: &inverse_mass[r.clone()],
-                    inverse_inertia: &inverse_inertia[r.clone()],
-                    state: &state[r.clone()],
-                    watch: Some((&reference[r.clone()], limit_sq)),
-                };
-                let (x, v, w) = unsafe {
-                    (
-                        position.part_mut(r.clone()),
-                        velocity.part_mut(r.clone()),
-                        angular_velocity.part_mut(r),
-                    )
-                };
-                let beyond = if S::PLANAR {
-                    integrator::kick_and_drift_part::<true>(x, v, w, &part, self.dt)
-                } else {
-                    integrator::kick_and_drift_part::<false>(x, v, w, &part, self.dt)
-                };
-                if beyond {
+                if views.drift_run(self, u) {
                     moved.store(true, Ordering::Relaxed);
                 }
             });
@@ -130,74 +79,12 @@ impl ForceStage<'_> {
             if moved.load(Ordering::Relaxed) {
                 return;
             }
-            pairs.run(member, members, |b| {
-                let shared = BlockInputs {
-                    pairs: PairInputs {
-                        position: unsafe { position.whole() },
-                        velocity: unsafe { velocity.whole() },
-                        angular_velocity: unsafe { angular_velocity.whole() },
-                        radius,
-                        mass,
-                        material,
-                    },
-                    first,
-                    second,
-                    wall_count,
-                    state,
-                    segment_start,
-                };
-                let span = layout.span(b);
-                let p = span.particles.clone();
-                let part = unsafe {
-                    PairBlock::<S> {
-                        first_block: b,
-                        first_particle: p.start,
-                        first_pair: span.pairs.start,
-                        first_deferred: span.deferred.start,
-                        force: force.part_mut(p.clone()),
-                        torque: torque.part_mut(p.clone()),
-                        worst_overlap: worst_overlap.part_mut(p),
-                        springs: springs.part_mut(span.pairs),
-                        deferred: deferred.part_mut(span.deferred),
-                        wall_slots: wall_slots.part_mut(span.wall_slots),
-                        tally: SegmentTally {
-                            segments: layout.segments,
-                            normal_force: tally_normal.part_mut(span.tally.clone()),
-                            force: tally_force.part_mut(span.tally),
-                        },
-                        block_size: layout.block_size,
-                        first_offsets: layout.first_offsets,
-                        deferred_start: layout.deferred_start,
-                    }
-                };
-                self.block_pass(&shared, part);
-            });
+            pairs.run(member, members, |b| views.pair_block(self, b));
             if member == 0 {
                 let _ = ends[1].set(Instant::now());
             }
             finish.run(member, members, |u| {
-                let r = u * run..((u + 1) * run).min(n);
-                let inputs = FinalizeInputs {
-                    position: unsafe { position.whole() },
-                    radius,
-                    inverse_mass,
-                    inverse_inertia,
-                    state,
-                    deferred_offsets,
-                    deferred_of,
-                    deferred: unsafe { deferred.whole() },
-                    overlap_limit,
-                };
-                let range = unsafe {
-                    ParticleRange {
-                        force: force.part_mut(r.clone()),
-                        torque: torque.part_mut(r.clone()),
-                        velocity: velocity.part_mut(r.clone()),
-                        angular_velocity: angular_velocity.part_mut(r.clone()),
-                        health: worst_overlap.part_mut(r.clone()),
-                    }
-                };
-                if finalize_particles::<S>(r, range, &inputs, half) {
+                if views.finish_run(self, u) {
                     unhealthy.store(true, Ordering::Relaxed);
                 }
             });
@@ -210,6 +97,196 @@ impl ForceStage<'_> {
                 unhealthy: unhealthy.into_inner(),
             }
         }
+    }
+}
+
+/// What the members of a team share: the arrays every unit reads whole, and the ones units
+/// write in parts ([`SharedMut`]).
+///
+/// SAFETY (every `part_mut`, `part` and `whole` of its methods): each unit's parts are its
+/// own particles, pairs, deferred slots, wall slots and tally rows, which no other unit of
+/// the same phase touches (blocks and runs do not overlap; a pair, its spring and its
+/// deferred slot belong to its first particle's block), and a unit is run by the one member
+/// that claimed it. What a phase reads whole is written in no unit of that phase (the drift
+/// writes positions and velocities, which the pairs read whole; the pairs write deferred
+/// halves, which the particle stage reads whole), and `Phase::run` returns only once every
+/// unit of its phase has run.
+#[cfg(feature = "parallel")]
+struct TeamViews<'a, S: Space> {
+    position: SharedMut<'a, Vector3>,
+    velocity: SharedMut<'a, Vector3>,
+    angular_velocity: SharedMut<'a, Vector3>,
+    force: SharedMut<'a, Vector3>,
+    torque: SharedMut<'a, Vector3>,
+    worst_overlap: SharedMut<'a, Real>,
+    springs: SharedMut<'a, Vector3>,
+    deferred: SharedMut<'a, DeferredHalf<S>>,
+    wall_slots: SharedMut<'a, WallContact>,
+    tally_normal: SharedMut<'a, Real>,
+    tally_force: SharedMut<'a, Vector3>,
+    radius: &'a [Real],
+    mass: &'a [Real],
+    inverse_mass: &'a [Real],
+    inverse_inertia: &'a [Real],
+    material: &'a [u16],
+    state: &'a [u8],
+    first: &'a [u32],
+    second: &'a [u32],
+    deferred_offsets: &'a [u32],
+    deferred_of: &'a [u32],
+    layout: BlockLayout<'a>,
+    wall_count: &'a [u8],
+    reference: &'a [Vector3],
+    segment_start: &'a [usize],
+    /// Particles per run of the kick and drift and of the particle stage.
+    run: usize,
+    limit_sq: Real,
+    overlap_limit: Real,
+}
+
+#[cfg(feature = "parallel")]
+impl<'a, S: Space> TeamViews<'a, S> {
+    fn new(
+        a: StageArrays<'a>,
+        worst_overlap: &'a mut [Real],
+        deferred: &'a mut [DeferredHalf<S>],
+        run: usize,
+        limit_sq: Real,
+        overlap_limit: Real,
+    ) -> Self {
+        Self {
+            position: SharedMut::new(a.position),
+            velocity: SharedMut::new(a.velocity),
+            angular_velocity: SharedMut::new(a.angular_velocity),
+            force: SharedMut::new(a.force),
+            torque: SharedMut::new(a.torque),
+            worst_overlap: SharedMut::new(worst_overlap),
+            springs: SharedMut::new(a.spring),
+            deferred: SharedMut::new(deferred),
+            wall_slots: SharedMut::new(a.wall_contacts),
+            tally_normal: SharedMut::new(a.tally_normal),
+            tally_force: SharedMut::new(a.tally_force),
+            radius: a.radius,
+            mass: a.mass,
+            inverse_mass: a.inverse_mass,
+            inverse_inertia: a.inverse_inertia,
+            material: a.material,
+            state: a.state,
+            first: a.first,
+            second: a.second,
+            deferred_offsets: a.deferred_offsets,
+            deferred_of: a.deferred_of,
+            layout: a.layout,
+            wall_count: a.wall_count,
+            reference: a.reference,
+            segment_start: a.segment_start,
+            run,
+            limit_sq,
+            overlap_limit,
+        }
+    }
+
+    /// The particles of run `u`.
+    fn run_range(&self, u: usize) -> std::ops::Range<usize> {
+        let n = self.radius.len();
+        u * self.run..((u + 1) * self.run).min(n)
+    }
+
+    /// Kick and drift of run `u`; whether one of its particles moved beyond the watch.
+    fn drift_run(&self, stage: &ForceStage<'_>, u: usize) -> bool {
+        let r = self.run_range(u);
+        let part = integrator::DriftPart {
+            force: unsafe { self.force.part(r.clone()) },
+            torque: unsafe { self.torque.part(r.clone()) },
+            inverse_mass: &self.inverse_mass[r.clone()],
+            inverse_inertia: &self.inverse_inertia[r.clone()],
+            state: &self.state[r.clone()],
+            watch: Some((&self.reference[r.clone()], self.limit_sq)),
+        };
+        let (x, v, w) = unsafe {
+            (
+                self.position.part_mut(r.clone()),
+                self.velocity.part_mut(r.clone()),
+                self.angular_velocity.part_mut(r),
+            )
+        };
+        if S::PLANAR {
+            integrator::kick_and_drift_part::<true>(x, v, w, &part, stage.dt)
+        } else {
+            integrator::kick_and_drift_part::<false>(x, v, w, &part, stage.dt)
+        }
+    }
+
+    /// The pairs and walls of force block `b`.
+    fn pair_block(&self, stage: &ForceStage<'_>, b: usize) {
+        let shared = BlockInputs {
+            pairs: PairInputs {
+                position: unsafe { self.position.whole() },
+                velocity: unsafe { self.velocity.whole() },
+                angular_velocity: unsafe { self.angular_velocity.whole() },
+                radius: self.radius,
+                mass: self.mass,
+                material: self.material,
+            },
+            first: self.first,
+            second: self.second,
+            wall_count: self.wall_count,
+            state: self.state,
+            segment_start: self.segment_start,
+        };
+        let layout = &self.layout;
+        let span = layout.span(b);
+        let p = span.particles.clone();
+        let part = unsafe {
+            PairBlock::<S> {
+                first_block: b,
+                first_particle: p.start,
+                first_pair: span.pairs.start,
+                first_deferred: span.deferred.start,
+                force: self.force.part_mut(p.clone()),
+                torque: self.torque.part_mut(p.clone()),
+                worst_overlap: self.worst_overlap.part_mut(p),
+                springs: self.springs.part_mut(span.pairs),
+                deferred: self.deferred.part_mut(span.deferred),
+                wall_slots: self.wall_slots.part_mut(span.wall_slots),
+                tally: SegmentTally {
+                    segments: layout.segments,
+                    normal_force: self.tally_normal.part_mut(span.tally.clone()),
+                    force: self.tally_force.part_mut(span.tally),
+                },
+                block_size: layout.block_size,
+                first_offsets: layout.first_offsets,
+                deferred_start: layout.deferred_start,
+            }
+        };
+        stage.block_pass(&shared, part);
+    }
+
+    /// Deferred halves, health and closing half-kick of run `u`; whether one of its particles
+    /// is unhealthy.
+    fn finish_run(&self, stage: &ForceStage<'_>, u: usize) -> bool {
+        let r = self.run_range(u);
+        let inputs = FinalizeInputs {
+            position: unsafe { self.position.whole() },
+            radius: self.radius,
+            inverse_mass: self.inverse_mass,
+            inverse_inertia: self.inverse_inertia,
+            state: self.state,
+            deferred_offsets: self.deferred_offsets,
+            deferred_of: self.deferred_of,
+            deferred: unsafe { self.deferred.whole() },
+            overlap_limit: self.overlap_limit,
+        };
+        let range = unsafe {
+            ParticleRange {
+                force: self.force.part_mut(r.clone()),
+                torque: self.torque.part_mut(r.clone()),
+                velocity: self.velocity.part_mut(r.clone()),
+                angular_velocity: self.angular_velocity.part_mut(r.clone()),
+                health: self.worst_overlap.part_mut(r.clone()),
+            }
+        };
+        finalize_particles::<S>(r, range, &inputs, 0.5 * stage.dt)
     }
 }
 
