@@ -1,11 +1,11 @@
 //! `silo-dem experiment PLAN.yaml --out DIR [--record FILE.mcap]`: a one-run live sweep.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use silo_dem::config::ParameterValue;
-use silo_dem::experiment::{output, run_experiment, ExperimentOptions, Plan};
+use silo_dem::experiment::{output, run_experiment, ExperimentOptions, Plan, StepResult};
 
 use super::{recording, RecordArgs};
 
@@ -74,25 +74,12 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     output::write_outputs(&args.out, &experiment)?;
     let summary = experiment.run.summary(false);
     recording::finish(recorder, tap.as_ref(), &summary)?;
-    for s in &experiment.steps {
-        println!(
-            "step {}: {:.1} ± {:.1} particles/s ({:.4} kg/s) over t = {:.2}..{:.2} s; insert force {:.2} N; low-speed zone {:.1} %",
-            s.index,
-            s.discharge_rate_particles_per_s,
-            s.discharge_rate_se_particles_per_s,
-            s.mass_rate_kg_per_s,
-            s.t_start_s,
-            s.t_end_s,
-            s.insert_force_n,
-            100.0 * s.low_speed_area_fraction
-        );
-    }
-    println!(
-        "{} of {} steps in {:.0} s wall; outputs in {}",
-        experiment.steps.len(),
+    print_closing(
+        &experiment.steps,
         plan.steps.len(),
+        None,
         experiment.wall_seconds,
-        args.out.display()
+        &args.out,
     );
     super::exit_if_interrupted();
     Ok(())
@@ -136,9 +123,37 @@ fn on_node(args: &ExperimentArgs, plan: &Plan, node: &str) -> Result<()> {
         "wall_seconds": experiment.wall_seconds,
     });
     output::write_records(&args.out, &json, &experiment.steps, &experiment.rows)?;
-    for s in &experiment.steps {
+    print_closing(
+        &experiment.steps,
+        plan.steps.len(),
+        Some(node),
+        experiment.wall_seconds,
+        &args.out,
+    );
+    super::exit_if_interrupted();
+    Ok(())
+}
+
+/// The closing lines of both paths: one a measured step, then how many of the plan's steps
+/// ran (`on` the node, for `--node`), in what wall time, and where the outputs are. The node
+/// publishes no velocity field, so its lines have no low-speed zone.
+fn print_closing(
+    steps: &[StepResult],
+    planned: usize,
+    on: Option<&str>,
+    wall_seconds: f64,
+    out: &Path,
+) {
+    for s in steps {
+        let low_speed = match on {
+            None => format!(
+                "; low-speed zone {:.1} %",
+                100.0 * s.low_speed_area_fraction
+            ),
+            Some(_) => String::new(),
+        };
         println!(
-            "step {}: {:.1} ± {:.1} particles/s ({:.4} kg/s) over t = {:.2}..{:.2} s; insert force {:.2} N",
+            "step {}: {:.1} ± {:.1} particles/s ({:.4} kg/s) over t = {:.2}..{:.2} s; insert force {:.2} N{low_speed}",
             s.index,
             s.discharge_rate_particles_per_s,
             s.discharge_rate_se_particles_per_s,
@@ -148,15 +163,12 @@ fn on_node(args: &ExperimentArgs, plan: &Plan, node: &str) -> Result<()> {
             s.insert_force_n,
         );
     }
+    let on = on.map_or(String::new(), |node| format!(" on {node}"));
     println!(
-        "{} of {} steps on {node} in {:.0} s wall; outputs in {}",
-        experiment.steps.len(),
-        plan.steps.len(),
-        experiment.wall_seconds,
-        args.out.display()
+        "{} of {planned} steps{on} in {wall_seconds:.0} s wall; outputs in {}",
+        steps.len(),
+        out.display()
     );
-    super::exit_if_interrupted();
-    Ok(())
 }
 
 #[cfg(not(feature = "ros"))]

@@ -41,6 +41,20 @@ pub struct StepResult {
     pub insert_enabled: bool,
 }
 
+impl StepResult {
+    /// The log line of a measured step (the batch run and `--node` alike).
+    pub fn log_measured(&self) {
+        log::info!(
+            "step {}: {:.1} ± {:.1} particles/s over t = {:.3}..{:.3} s",
+            self.index,
+            self.discharge_rate_particles_per_s,
+            self.discharge_rate_se_particles_per_s,
+            self.t_start_s,
+            self.t_end_s
+        );
+    }
+}
+
 /// A step's changes as `experiment.json`'s `set` (key → value).
 pub fn set_json(set: &[(String, ParameterValue)]) -> serde_json::Map<String, serde_json::Value> {
     set.iter()

@@ -160,13 +160,7 @@ pub fn run_experiment(
                 &step.set,
                 (t_set, t_arrived),
             );
-            log::info!(
-                "step {index}: {:.1} ± {:.1} particles/s over t = {:.3}..{:.3} s",
-                result.discharge_rate_particles_per_s,
-                result.discharge_rate_se_particles_per_s,
-                result.t_start_s,
-                result.t_end_s
-            );
+            result.log_measured();
             results.push(result);
             measured += step.settle_s + step.hold_s;
         }

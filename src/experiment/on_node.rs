@@ -22,7 +22,7 @@ use crate::msg::{DischargeRate, InsertState, WallPressure};
 use crate::ros::param_client::{ParamClient, ParamClientError};
 use crate::simulate::{Progress, Row};
 
-use super::plan::Plan;
+use super::plan::{Plan, Step};
 use super::samples::{step_from_samples, CountSample, InsertReached};
 use super::StepResult;
 
@@ -111,16 +111,19 @@ fn drain<M: DeserializeOwned + 'static>(sub: &Subscription<M>) -> Vec<M> {
     out
 }
 
-/// Plays `plan`'s steps on the node. The plan's `config`/`set` are not applied: the node
-/// already runs its own configuration (the caller warns).
-pub fn run_on_node(
-    plan: &Plan,
-    target: &NodeTarget,
-) -> Result<NodeExperiment, NodeExperimentError> {
-    let clock = Instant::now();
-    let remote = target.node.trim_end_matches('/').to_string();
+/// The node's topics and parameter client, with the participant and node that hold them
+/// (dropped in this order, as the locals they were).
+struct Link {
+    client: ParamClient,
+    topics: Topics,
+    _node: ros2_client::Node,
+    _context: Context,
+}
+
+/// Joins `target`'s domain and opens the node's three topics and its parameter services.
+fn connect(target: &NodeTarget, remote: &str) -> Result<Link, NodeExperimentError> {
     let middleware = |e: &dyn std::fmt::Debug| NodeExperimentError::Middleware {
-        node: remote.clone(),
+        node: remote.to_string(),
         message: format!("{e:?}"),
     };
     let context = Context::with_options(ContextOptions::new().domain_id(target.domain))
@@ -153,152 +156,266 @@ pub fn run_on_node(
             .create_subscription(&insert_topic, None)
             .map_err(|e| middleware(&e))?,
     };
-    let client = ParamClient::new(&mut node, &remote, ServiceMapping::Enhanced, target.timeout)?;
+    let client = ParamClient::new(&mut node, remote, ServiceMapping::Enhanced, target.timeout)?;
+    Ok(Link {
+        client,
+        topics,
+        _node: node,
+        _context: context,
+    })
+}
 
-    let mut progress = Progress::new(target.progress);
-    let total: Real = plan.steps.iter().map(|s| s.settle_s + s.hold_s).sum();
-    let count = plan.steps.len();
-    let mut rows: Vec<Row> = Vec::new();
-    let mut results = Vec::with_capacity(count);
-    let mut measured = 0.0;
-    let mut last_insert = InsertState::default();
-    let mut last_pressure: Option<WallPressure> = None;
-    for (index, step) in plan.steps.iter().enumerate() {
-        if crate::interrupt::requested() {
-            return Ok(finish(results, true, rows, clock));
+/// Sets step `index`'s keys one by one; a refusal names the key and the node's reason.
+fn apply_set(client: &ParamClient, index: usize, step: &Step) -> Result<(), NodeExperimentError> {
+    for (key, value) in &step.set {
+        match client.set_one(key, value.clone()) {
+            Ok(()) => {}
+            Err(ParamClientError::Refused { reason, .. }) => {
+                return Err(NodeExperimentError::Refused {
+                    index,
+                    key: key.clone(),
+                    reason,
+                })
+            }
+            Err(e) => return Err(e.into()),
         }
-        for (key, value) in &step.set {
-            match client.set_one(key, value.clone()) {
-                Ok(()) => {}
-                Err(ParamClientError::Refused { reason, .. }) => {
-                    return Err(NodeExperimentError::Refused {
-                        index,
-                        key: key.clone(),
-                        reason,
-                    })
-                }
-                Err(e) => return Err(e.into()),
-            }
-        }
-        log::info!("step {index}: set {:?} on {remote}", step.set);
-        let mut t_set: Option<Real> = None;
-        let mut t_arrived: Option<Real> = None;
-        let mut counts: Vec<CountSample> = Vec::new();
-        let (mut left, mut right, mut force) = (Vec::new(), Vec::new(), Vec::new());
-        let mut heard = Instant::now();
-        let t_start = |arrived: Real| arrived + step.settle_s;
-        'step: loop {
-            if crate::interrupt::requested() {
-                return Ok(finish(results, true, rows, clock));
-            }
-            let inserts = drain(&topics.inserts);
-            let pressures = drain(&topics.pressures);
-            let rates = drain(&topics.rates);
-            if inserts.is_empty() && rates.is_empty() {
-                if heard.elapsed() > target.timeout {
-                    return Err(NodeExperimentError::Step {
-                        index,
-                        what: format!(
-                            "no message on {remote}/discharge_rate or {remote}/insert within {:?} (is the node discharging?)",
-                            target.timeout
-                        ),
-                    });
-                }
-                std::thread::sleep(Duration::from_millis(2));
-                continue;
-            }
-            heard = Instant::now();
-            for m in inserts {
-                let t = seconds(m.header.stamp);
-                t_set.get_or_insert(t);
-                if t_arrived.is_none() && arrived(&m, &step.set) {
-                    t_arrived = Some(t);
-                    log::info!("step {index}: insert arrived at t = {t:.3} s");
-                }
-                if t_arrived.is_some_and(|a| t >= t_start(a) - 1e-9) {
-                    force.push(m.force_n.z);
-                }
-                last_insert = m;
-            }
-            for m in pressures {
-                if t_arrived.is_some_and(|a| seconds(m.header.stamp) >= t_start(a) - 1e-9) {
-                    left.push(m.left_pressure_pa.clone());
-                    right.push(m.right_pressure_pa.clone());
-                }
-                last_pressure = Some(m);
-            }
-            for m in rates {
-                let t = seconds(m.header.stamp);
-                let p = last_pressure.as_ref();
-                rows.push(Row {
-                    time_s: t,
-                    discharged_particles: m.cumulative_particles,
-                    discharged_mass_kg: m.cumulative_mass_kg,
-                    particles_per_s: m.particles_per_s,
-                    mass_kg_per_s: m.mass_kg_per_s,
-                    particles_in_silo: m.particles_in_silo,
-                    left_pressure_pa: p.map(|p| p.left_pressure_pa.clone()).unwrap_or_default(),
-                    right_pressure_pa: p.map(|p| p.right_pressure_pa.clone()).unwrap_or_default(),
-                    insert_force_z_n: last_insert.force_n.z,
-                    insert_vertex_angle_deg: last_insert.vertex_angle_deg,
-                    insert_height_m: last_insert.height_above_orifice_m,
-                });
-                let Some(a) = t_arrived else { continue };
-                if t >= t_start(a) - 1e-9 {
-                    counts.push(CountSample {
-                        t_s: t,
-                        cumulative_particles: m.cumulative_particles as Real,
-                        cumulative_mass_kg: m.cumulative_mass_kg,
-                    });
-                }
-                let done = measured + (t - a).max(0.0);
-                let phase = if counts.is_empty() {
-                    "settling"
-                } else {
-                    "measuring"
-                };
-                let detail = format!("step {}/{count} {phase}", index + 1);
-                progress.update("experiment", done, Some(total), &detail);
-                if counts
-                    .first()
-                    .is_some_and(|c| t - c.t_s >= step.hold_s - 1e-9)
-                {
-                    break 'step;
-                }
-            }
-        }
-        let reached = InsertReached {
-            vertex_angle_deg: last_insert.vertex_angle_deg,
-            height_above_orifice_m: last_insert.height_above_orifice_m,
-            base_radius_m: last_insert.base_radius_m,
-            enabled: last_insert.enabled,
-        };
-        let times = (t_set.unwrap_or(Real::NAN), t_arrived.unwrap_or(Real::NAN));
-        let result = step_from_samples(
+    }
+    Ok(())
+}
+
+/// What the topics said last, carried from step to step, and the time series.
+#[derive(Default)]
+struct Latest {
+    rows: Vec<Row>,
+    insert: InsertState,
+    pressure: Option<WallPressure>,
+}
+
+/// Where the plan is, for the progress line.
+struct PlanProgress {
+    progress: Progress,
+    total: Real,
+    count: usize,
+    /// Settle and hold time of the steps before this one.
+    measured: Real,
+}
+
+/// What one step hears, from its set to the end of its window.
+struct StepSamples<'a> {
+    index: usize,
+    step: &'a Step,
+    t_set: Option<Real>,
+    t_arrived: Option<Real>,
+    counts: Vec<CountSample>,
+    left: Vec<Vec<Real>>,
+    right: Vec<Vec<Real>>,
+    force: Vec<Real>,
+}
+
+impl<'a> StepSamples<'a> {
+    fn new(index: usize, step: &'a Step) -> Self {
+        Self {
             index,
-            &step.set,
+            step,
+            t_set: None,
+            t_arrived: None,
+            counts: Vec::new(),
+            left: Vec::new(),
+            right: Vec::new(),
+            force: Vec::new(),
+        }
+    }
+
+    /// Whether `t` is inside the window (the insert arrived and `settle_s` has passed).
+    fn in_window(&self, t: Real) -> bool {
+        self.t_arrived
+            .is_some_and(|a| t >= a + self.step.settle_s - 1e-9)
+    }
+
+    fn on_insert(&mut self, m: &InsertState) {
+        let t = seconds(m.header.stamp);
+        self.t_set.get_or_insert(t);
+        if self.t_arrived.is_none() && arrived(m, &self.step.set) {
+            self.t_arrived = Some(t);
+            log::info!("step {}: insert arrived at t = {t:.3} s", self.index);
+        }
+        if self.in_window(t) {
+            self.force.push(m.force_n.z);
+        }
+    }
+
+    fn on_pressure(&mut self, m: &WallPressure) {
+        if self.in_window(seconds(m.header.stamp)) {
+            self.left.push(m.left_pressure_pa.clone());
+            self.right.push(m.right_pressure_pa.clone());
+        }
+    }
+
+    /// A count sample once in the window, and the progress line; whether the window is full.
+    fn on_rate(&mut self, m: &DischargeRate, plan: &mut PlanProgress) -> bool {
+        let t = seconds(m.header.stamp);
+        let Some(a) = self.t_arrived else {
+            return false;
+        };
+        if self.in_window(t) {
+            self.counts.push(CountSample {
+                t_s: t,
+                cumulative_particles: m.cumulative_particles as Real,
+                cumulative_mass_kg: m.cumulative_mass_kg,
+            });
+        }
+        let done = plan.measured + (t - a).max(0.0);
+        let phase = if self.counts.is_empty() {
+            "settling"
+        } else {
+            "measuring"
+        };
+        let detail = format!("step {}/{} {phase}", self.index + 1, plan.count);
+        plan.progress
+            .update("experiment", done, Some(plan.total), &detail);
+        self.counts
+            .first()
+            .is_some_and(|c| t - c.t_s >= self.step.hold_s - 1e-9)
+    }
+
+    /// The step's record from what it heard, the insert as last reported.
+    fn result(&self, insert: &InsertState) -> Result<StepResult, NodeExperimentError> {
+        let reached = InsertReached {
+            vertex_angle_deg: insert.vertex_angle_deg,
+            height_above_orifice_m: insert.height_above_orifice_m,
+            base_radius_m: insert.base_radius_m,
+            enabled: insert.enabled,
+        };
+        let times = (
+            self.t_set.unwrap_or(Real::NAN),
+            self.t_arrived.unwrap_or(Real::NAN),
+        );
+        step_from_samples(
+            self.index,
+            &self.step.set,
             times,
-            &counts,
-            (&left, &right),
-            &force,
+            &self.counts,
+            (&self.left, &self.right),
+            &self.force,
             reached,
         )
         .ok_or_else(|| NodeExperimentError::Step {
-            index,
+            index: self.index,
             what: "fewer than two discharge_rate messages in the window".into(),
-        })?;
-        log::info!(
-            "step {index}: {:.1} ± {:.1} particles/s over t = {:.3}..{:.3} s",
-            result.discharge_rate_particles_per_s,
-            result.discharge_rate_se_particles_per_s,
-            result.t_start_s,
-            result.t_end_s
-        );
-        results.push(result);
-        measured += step.settle_s + step.hold_s;
+        })
     }
-    progress.finish();
-    Ok(finish(results, false, rows, clock))
+}
+
+/// A row of the time series from a `~/discharge_rate` message and the latest pressure and
+/// insert state.
+fn row(m: &DischargeRate, latest: &Latest) -> Row {
+    let p = latest.pressure.as_ref();
+    Row {
+        time_s: seconds(m.header.stamp),
+        discharged_particles: m.cumulative_particles,
+        discharged_mass_kg: m.cumulative_mass_kg,
+        particles_per_s: m.particles_per_s,
+        mass_kg_per_s: m.mass_kg_per_s,
+        particles_in_silo: m.particles_in_silo,
+        left_pressure_pa: p.map(|p| p.left_pressure_pa.clone()).unwrap_or_default(),
+        right_pressure_pa: p.map(|p| p.right_pressure_pa.clone()).unwrap_or_default(),
+        insert_force_z_n: latest.insert.force_n.z,
+        insert_vertex_angle_deg: latest.insert.vertex_angle_deg,
+        insert_height_m: latest.insert.height_above_orifice_m,
+    }
+}
+
+/// Listens to the topics until step `samples` has its window full (true) or a stop is
+/// requested (false); a silence longer than the timeout is an error.
+fn listen(
+    link: &Link,
+    target: &NodeTarget,
+    remote: &str,
+    samples: &mut StepSamples<'_>,
+    latest: &mut Latest,
+    plan: &mut PlanProgress,
+) -> Result<bool, NodeExperimentError> {
+    let mut heard = Instant::now();
+    loop {
+        if crate::interrupt::requested() {
+            return Ok(false);
+        }
+        let inserts = drain(&link.topics.inserts);
+        let pressures = drain(&link.topics.pressures);
+        let rates = drain(&link.topics.rates);
+        if inserts.is_empty() && rates.is_empty() {
+            if heard.elapsed() > target.timeout {
+                return Err(NodeExperimentError::Step {
+                    index: samples.index,
+                    what: format!(
+                        "no message on {remote}/discharge_rate or {remote}/insert within {:?} (is the node discharging?)",
+                        target.timeout
+                    ),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+            continue;
+        }
+        heard = Instant::now();
+        for m in inserts {
+            samples.on_insert(&m);
+            latest.insert = m;
+        }
+        for m in pressures {
+            samples.on_pressure(&m);
+            latest.pressure = Some(m);
+        }
+        for m in rates {
+            latest.rows.push(row(&m, latest));
+            if samples.on_rate(&m, plan) {
+                return Ok(true);
+            }
+        }
+    }
+}
+
+/// Plays `plan`'s steps on the node. The plan's `config`/`set` are not applied: the node
+/// already runs its own configuration (the caller warns).
+pub fn run_on_node(
+    plan: &Plan,
+    target: &NodeTarget,
+) -> Result<NodeExperiment, NodeExperimentError> {
+    let clock = Instant::now();
+    let remote = target.node.trim_end_matches('/').to_string();
+    let link = connect(target, &remote)?;
+    let mut progress = PlanProgress {
+        progress: Progress::new(target.progress),
+        total: plan.steps.iter().map(|s| s.settle_s + s.hold_s).sum(),
+        count: plan.steps.len(),
+        measured: 0.0,
+    };
+    let mut latest = Latest::default();
+    let mut results = Vec::with_capacity(plan.steps.len());
+    for (index, step) in plan.steps.iter().enumerate() {
+        if crate::interrupt::requested() {
+            return Ok(finish(results, true, latest.rows, clock));
+        }
+        apply_set(&link.client, index, step)?;
+        log::info!("step {index}: set {:?} on {remote}", step.set);
+        let mut samples = StepSamples::new(index, step);
+        let full = listen(
+            &link,
+            target,
+            &remote,
+            &mut samples,
+            &mut latest,
+            &mut progress,
+        )?;
+        if !full {
+            return Ok(finish(results, true, latest.rows, clock));
+        }
+        let result = samples.result(&latest.insert)?;
+        result.log_measured();
+        results.push(result);
+        progress.measured += step.settle_s + step.hold_s;
+    }
+    progress.progress.finish();
+    Ok(finish(results, false, latest.rows, clock))
 }
 
 fn finish(
