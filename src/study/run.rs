@@ -1,7 +1,7 @@
 //! Running the study: the shared fills, then the cases side by side (jobs), each skipped when
 //! its outputs are for the same physics (resume), then the figures and the report.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -19,7 +19,7 @@ use super::replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SE
 use super::report::write_figures;
 use super::{
     beverloo_rate, io_error, load_cases, read_case, report_markdown, shared_fill_config, v_depth,
-    verdicts, CaseRecord, CaseResult, Finding, LowSpeedSampler, StudyError, VFrame,
+    verdicts, CaseRecord, CaseResult, CaseSpec, Finding, LowSpeedSampler, StudyError, VFrame,
     FULL_MAX_DISCHARGE_S, INSTALL_SETTLE_S, QUICK_DISCHARGE_S, QUICK_PARTICLES,
 };
 
@@ -245,6 +245,55 @@ pub struct StudyResult {
 /// Runs the paper's study: every case, then the cross-case figures and `REPORT.md`.
 pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError> {
     let clock = Instant::now();
+    let (cases, jobs, threads) = prepared_cases(options)?;
+    let duration = options.quick.then_some(QUICK_DISCHARGE_S);
+    let seeds = seed_count(options)?;
+    crate::output_path::check_dir(&options.out_dir)?;
+    log::info!(
+        "study paper{}: {} cases × {seeds} seed(s), {jobs} side by side with {threads} solver thread(s) each; discharge {}",
+        if options.quick { " (quick)" } else { "" },
+        cases.len(),
+        duration.map_or(format!("until empty (at most {FULL_MAX_DISCHARGE_S} s)"), |d| format!("{d} s per case"))
+    );
+    let runs = seed_runs(&cases, seeds, &options.out_dir);
+    make_shared_fills(&runs, &options.out_dir)?;
+    run_side_by_side(&runs, jobs, options, duration)?;
+    let mut per_case: Vec<Vec<CaseResult>> = vec![Vec::new(); cases.len()];
+    for run in &runs {
+        per_case[run.case].push(read_case(&run.dir)?);
+    }
+    let results: Vec<CaseResult> = per_case
+        .iter()
+        .filter_map(|seeds| combine_seeds(seeds))
+        .collect();
+    let findings = verdicts(&results);
+    let interrupted_cases: Vec<String> = runs
+        .iter()
+        .filter(|r| super::measure::case_interrupted(&r.dir))
+        .map(|r| match r.replicate {
+            0 => r.spec.name.clone(),
+            _ => format!("{} (seed {})", r.spec.name, r.spec.config.seed),
+        })
+        .collect();
+    let study = StudyResult {
+        interrupted: crate::interrupt::requested() || !interrupted_cases.is_empty(),
+        interrupted_cases,
+        quick: options.quick,
+        duration_s: duration,
+        jobs,
+        seeds,
+        wall_seconds: clock.elapsed().as_secs_f64(),
+        beverloo_rate_particles_per_s: beverloo_rate(&cases[0].config),
+        cases: results,
+        findings,
+    };
+    write_study(&options.out_dir, &study)?;
+    Ok(study)
+}
+
+/// The case files, each checked with the study's particle count (quick) and solver threads;
+/// the cases side by side (jobs) and the solver threads each.
+fn prepared_cases(options: &StudyOptions) -> Result<(Vec<CaseSpec>, usize, u64), StudyError> {
     let mut cases = load_cases(&options.cases_dir)?;
     let jobs = if options.jobs == 0 {
         default_jobs()
@@ -254,7 +303,6 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
     .clamp(1, cases.len());
     let cores = default_jobs();
     let threads = (cores / jobs).max(1) as u64;
-    let duration = options.quick.then_some(QUICK_DISCHARGE_S);
     for case in &mut cases {
         if options.quick {
             case.config.particles.count = QUICK_PARTICLES;
@@ -262,7 +310,12 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         case.config.solver.threads = threads;
         case.config.validate()?;
     }
-    let seeds = match options.seeds {
+    Ok((cases, jobs, threads))
+}
+
+/// Independent fills per case: `--seeds`, or the default.
+fn seed_count(options: &StudyOptions) -> Result<usize, StudyError> {
+    Ok(match options.seeds {
         0 if options.quick => 1,
         0 => DEFAULT_SEEDS,
         n if n > MAX_SEEDS => {
@@ -273,21 +326,16 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
             }))
         }
         n => n,
-    };
-    crate::output_path::check_dir(&options.out_dir)?;
-    log::info!(
-        "study paper{}: {} cases × {seeds} seed(s), {jobs} side by side with {threads} solver thread(s) each; discharge {}",
-        if options.quick { " (quick)" } else { "" },
-        cases.len(),
-        duration.map_or(format!("until empty (at most {FULL_MAX_DISCHARGE_S} s)"), |d| format!("{d} s per case"))
-    );
-    let runs = seed_runs(&cases, seeds, &options.out_dir);
-    // The shared fills first, with every core (one per distinct fill configuration and seed).
+    })
+}
+
+/// The shared fills first, with every core (one per distinct fill configuration and seed).
+fn make_shared_fills(runs: &[SeedRun], out_dir: &Path) -> Result<(), StudyError> {
     let mut seen: Vec<String> = Vec::new();
-    for run in &runs {
+    for run in runs {
         let mut base = shared_fill_config(&run.spec.config);
         if base.fill.cache_dir.is_empty() {
-            base.fill.cache_dir = options.out_dir.join("fills").display().to_string();
+            base.fill.cache_dir = out_dir.join("fills").display().to_string();
         }
         let key = Silo::fill_key(&base);
         if seen.contains(&key) {
@@ -327,6 +375,17 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
             started.elapsed().as_secs_f64()
         );
     }
+    Ok(())
+}
+
+/// Every run, `jobs` side by side, each worker taking the next; the first error, once all
+/// have stopped.
+fn run_side_by_side(
+    runs: &[SeedRun],
+    jobs: usize,
+    options: &StudyOptions,
+    duration: Option<Real>,
+) -> Result<(), StudyError> {
     let board = Board {
         fraction: Mutex::new(vec![0.0; runs.len()]),
         simulated: Mutex::new(vec![0.0; runs.len()]),
@@ -355,45 +414,21 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         }
     });
     board.bar.lock().expect("progress lock").finish();
-    if let Some(e) = errors.into_inner().expect("error lock").into_iter().next() {
-        return Err(e);
+    match errors.into_inner().expect("error lock").into_iter().next() {
+        Some(e) => Err(e),
+        None => Ok(()),
     }
-    let mut per_case: Vec<Vec<CaseResult>> = vec![Vec::new(); cases.len()];
-    for run in &runs {
-        per_case[run.case].push(read_case(&run.dir)?);
-    }
-    let results: Vec<CaseResult> = per_case
-        .iter()
-        .filter_map(|seeds| combine_seeds(seeds))
-        .collect();
-    let findings = verdicts(&results);
-    let interrupted_cases: Vec<String> = runs
-        .iter()
-        .filter(|r| super::measure::case_interrupted(&r.dir))
-        .map(|r| match r.replicate {
-            0 => r.spec.name.clone(),
-            _ => format!("{} (seed {})", r.spec.name, r.spec.config.seed),
-        })
-        .collect();
-    let study = StudyResult {
-        interrupted: crate::interrupt::requested() || !interrupted_cases.is_empty(),
-        interrupted_cases,
-        quick: options.quick,
-        duration_s: duration,
-        jobs,
-        seeds,
-        wall_seconds: clock.elapsed().as_secs_f64(),
-        beverloo_rate_particles_per_s: beverloo_rate(&cases[0].config),
-        cases: results,
-        findings,
-    };
-    write_figures(&options.out_dir, &study)?;
-    let report = options.out_dir.join("REPORT.md");
-    std::fs::write(&report, report_markdown(&study)).map_err(io_error(&report))?;
-    let json = options.out_dir.join("study.json");
+}
+
+/// The cross-case figures, `REPORT.md` and `study.json`.
+fn write_study(out_dir: &Path, study: &StudyResult) -> Result<(), StudyError> {
+    write_figures(out_dir, study)?;
+    let report = out_dir.join("REPORT.md");
+    std::fs::write(&report, report_markdown(study)).map_err(io_error(&report))?;
+    let json = out_dir.join("study.json");
     std::fs::write(
         &json,
-        serde_json::to_string_pretty(&study).expect("study serialises"),
+        serde_json::to_string_pretty(study).expect("study serialises"),
     )
     .map_err(io_error(&json))?;
     log::info!(
@@ -401,5 +436,5 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         study.wall_seconds,
         report.display()
     );
-    Ok(study)
+    Ok(())
 }
