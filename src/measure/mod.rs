@@ -217,21 +217,32 @@ impl AzimuthalField {
     /// Mean (radial, vertical) velocity per cell, ρ index fastest; NaN where fewer than one
     /// visit per four samples (as the mid-plane field).
     pub fn mean_velocity(&self, samples: u64) -> (Vec<Real>, Vec<Real>) {
-        let min_visits = (samples / 4).max(1);
-        let mean = |sum: &Vec<Real>| -> Vec<Real> {
-            sum.iter()
-                .zip(&self.visits)
-                .map(|(s, &v)| {
-                    if v >= min_visits {
-                        s / v as Real
-                    } else {
-                        Real::NAN
-                    }
-                })
-                .collect()
-        };
-        (mean(&self.sum_u), mean(&self.sum_w))
+        cell_means(&self.sum_u, &self.sum_w, &self.visits, samples)
     }
+}
+
+/// The mean (u, w) of each cell from its sums and visits; NaN where a cell was visited in
+/// fewer than one sample in four (too seldom filled to count).
+fn cell_means(
+    sum_u: &[Real],
+    sum_w: &[Real],
+    visits: &[u64],
+    samples: u64,
+) -> (Vec<Real>, Vec<Real>) {
+    let min_visits = (samples / 4).max(1);
+    let mean = |sum: &[Real]| -> Vec<Real> {
+        sum.iter()
+            .zip(visits)
+            .map(|(s, &v)| {
+                if v >= min_visits {
+                    s / v as Real
+                } else {
+                    Real::NAN
+                }
+            })
+            .collect()
+    };
+    (mean(sum_u), mean(sum_w))
 }
 
 impl VelocityField {
@@ -386,20 +397,7 @@ impl VelocityField {
 
     /// Mean velocity per cell (NaN where no particle was seen often enough to count as filled).
     pub fn mean_velocity(&self) -> (Vec<Real>, Vec<Real>) {
-        let min_visits = (self.samples / 4).max(1);
-        let mean = |sum: &Vec<Real>| -> Vec<Real> {
-            sum.iter()
-                .zip(&self.visits)
-                .map(|(s, &v)| {
-                    if v >= min_visits {
-                        s / v as Real
-                    } else {
-                        Real::NAN
-                    }
-                })
-                .collect()
-        };
-        (mean(&self.sum_u), mean(&self.sum_w))
+        cell_means(&self.sum_u, &self.sum_w, &self.visits, self.samples)
     }
 
     pub fn speed(&self) -> Vec<Real> {
