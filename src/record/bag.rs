@@ -4,9 +4,12 @@
 //! drops the messages of a topic whose two QoS descriptions disagree).
 
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use mcap::records::Metadata;
 use serde::{Deserialize, Serialize};
+
+use super::RecordError;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -238,4 +241,26 @@ impl BagInfo {
             rosbag2_bagfile_information: self,
         })
     }
+}
+
+/// The MCAP file of a new bag directory `dir` (created): `dir/<dir name>_0.mcap`, as the
+/// recorder names it.
+pub(crate) fn bag_file_in(dir: &Path) -> Result<PathBuf, RecordError> {
+    let io = |source| RecordError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    crate::output_path::check_dir(dir)?;
+    if dir.join("metadata.yaml").exists() {
+        return Err(RecordError::BagExists {
+            path: dir.to_path_buf(),
+        });
+    }
+    let stem = dir
+        .canonicalize()
+        .map_err(io)?
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "bag".to_string());
+    Ok(dir.join(format!("{stem}_0.mcap")))
 }

@@ -456,21 +456,7 @@ impl Recorder {
         options: RecordOptions,
     ) -> Result<RecorderHandle, RecordError> {
         let dir = dir.as_ref().to_path_buf();
-        let io = |source| RecordError::Io {
-            path: dir.clone(),
-            source,
-        };
-        crate::output_path::check_dir(&dir)?;
-        if dir.join("metadata.yaml").exists() {
-            return Err(RecordError::BagExists { path: dir });
-        }
-        let stem = dir
-            .canonicalize()
-            .map_err(io)?
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "bag".to_string());
-        let file = dir.join(format!("{stem}_0.mcap"));
+        let file = bag::bag_file_in(&dir)?;
         Self::spawn(file, Some(dir), options)
     }
 

@@ -31,7 +31,7 @@ use mcap::records::Record;
 use mcap::{Attachment, Compression, WriteOptions, Writer};
 use thiserror::Error;
 
-use super::bag::{BagInfo, Qos, QosReliability, TopicStat};
+use super::bag::{bag_file_in, BagInfo, Qos, QosReliability, TopicStat};
 use super::report::{mcap_file, ReportError};
 use super::RecordError;
 
@@ -162,28 +162,6 @@ pub fn recover(input: &Path, output: Option<&Path>) -> Result<Recovery, RecoverE
         bag_dir,
         ..recovery
     })
-}
-
-/// The MCAP file of a new bag directory `dir` (created): `dir/<dir name>_0.mcap`, as the
-/// recorder names it.
-fn bag_file_in(dir: &Path) -> Result<PathBuf, RecordError> {
-    let io = |source| RecordError::Io {
-        path: dir.to_path_buf(),
-        source,
-    };
-    crate::output_path::check_dir(dir)?;
-    if dir.join("metadata.yaml").exists() {
-        return Err(RecordError::BagExists {
-            path: dir.to_path_buf(),
-        });
-    }
-    let stem = dir
-        .canonicalize()
-        .map_err(io)?
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "bag".to_string());
-    Ok(dir.join(format!("{stem}_0.mcap")))
 }
 
 fn refuse_same(input: &Path, out: &Path) -> Result<(), RecoverError> {
