@@ -9,13 +9,7 @@ impl World {
     /// Elastic energy stored in the normal springs of the linear law (for energy checks).
     pub fn normal_spring_energy(&self) -> Real {
         let mut energy = 0.0;
-        for k in 0..self.contacts.pair_count() {
-            let (i, j) = (
-                self.contacts.first[k] as usize,
-                self.contacts.second[k] as usize,
-            );
-            let overlap = self.particles.radius[i] + self.particles.radius[j]
-                - (self.particles.position[i] - self.particles.position[j]).norm();
+        for (i, j, overlap) in self.pair_overlaps() {
             if overlap > 0.0 {
                 if let ElasticLaw::Linear {
                     normal_stiffness, ..

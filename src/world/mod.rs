@@ -545,18 +545,25 @@ impl World {
     /// The most overlapping pair, if any pair overlaps.
     pub fn worst_pair_overlap(&self) -> Option<(usize, usize, Real)> {
         let mut worst: Option<(usize, usize, Real)> = None;
-        for k in 0..self.contacts.pair_count() {
+        for (i, j, overlap) in self.pair_overlaps() {
+            if overlap > 0.0 && worst.is_none_or(|(_, _, w)| overlap > w) {
+                worst = Some((i, j, overlap));
+            }
+        }
+        worst
+    }
+
+    /// Every listed pair (i, j) with its overlap (negative when apart), in list order.
+    pub(super) fn pair_overlaps(&self) -> impl Iterator<Item = (usize, usize, Real)> + '_ {
+        (0..self.contacts.pair_count()).map(|k| {
             let (i, j) = (
                 self.contacts.first[k] as usize,
                 self.contacts.second[k] as usize,
             );
             let overlap = self.particles.radius[i] + self.particles.radius[j]
                 - (self.particles.position[i] - self.particles.position[j]).norm();
-            if overlap > 0.0 && worst.is_none_or(|(_, _, w)| overlap > w) {
-                worst = Some((i, j, overlap));
-            }
-        }
-        worst
+            (i, j, overlap)
+        })
     }
 
     /// Takes particle i out of the simulation (discharged).
