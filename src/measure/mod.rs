@@ -308,6 +308,12 @@ impl VelocityField {
             self.sum_w[k] += p.velocity[i].z;
             self.visits[k] += 1;
         }
+        self.close_sample(outlet_sum, outlet_count);
+    }
+
+    /// A sample is taken: the mean outlet speed of its `outlet_count` particles (summed to
+    /// `outlet_sum`), when there were any, and one more sample.
+    fn close_sample(&mut self, outlet_sum: Real, outlet_count: u64) {
         if outlet_count > 0 {
             self.outlet_speed_sum += outlet_sum / outlet_count as Real;
             self.outlet_speed_samples += 1;
@@ -366,11 +372,7 @@ impl VelocityField {
             self.sum_w[k] += p.velocity[i].z;
             self.visits[k] += 1;
         }
-        if outlet_count > 0 {
-            self.outlet_speed_sum += outlet_sum / outlet_count as Real;
-            self.outlet_speed_samples += 1;
-        }
-        self.samples += 1;
+        self.close_sample(outlet_sum, outlet_count);
     }
 
     /// Cylindrical silo: the azimuthal average mirrored onto the x–z grid (x = ±ρ, the
