@@ -217,21 +217,32 @@ impl AzimuthalField {
     /// Mean (radial, vertical) velocity per cell, ρ index fastest; NaN where fewer than one
     /// visit per four samples (as the mid-plane field).
     pub fn mean_velocity(&self, samples: u64) -> (Vec<Real>, Vec<Real>) {
-        let min_visits = (samples / 4).max(1);
-        let mean = |sum: &Vec<Real>| -> Vec<Real> {
-            sum.iter()
-                .zip(&self.visits)
-                .map(|(s, &v)| {
-                    if v >= min_visits {
-                        s / v as Real
-                    } else {
-                        Real::NAN
-                    }
-                })
-                .collect()
-        };
-        (mean(&self.sum_u), mean(&self.sum_w))
+        cell_means(&self.sum_u, &self.sum_w, &self.visits, samples)
     }
+}
+
+/// The mean (u, w) of each cell from its sums and visits; NaN where a cell was visited in
+/// fewer than one sample in four (too seldom filled to count).
+fn cell_means(
+    sum_u: &[Real],
+    sum_w: &[Real],
+    visits: &[u64],
+    samples: u64,
+) -> (Vec<Real>, Vec<Real>) {
+    let min_visits = (samples / 4).max(1);
+    let mean = |sum: &[Real]| -> Vec<Real> {
+        sum.iter()
+            .zip(visits)
+            .map(|(s, &v)| {
+                if v >= min_visits {
+                    s / v as Real
+                } else {
+                    Real::NAN
+                }
+            })
+            .collect()
+    };
+    (mean(sum_u), mean(sum_w))
 }
 
 impl VelocityField {
@@ -297,6 +308,12 @@ impl VelocityField {
             self.sum_w[k] += p.velocity[i].z;
             self.visits[k] += 1;
         }
+        self.close_sample(outlet_sum, outlet_count);
+    }
+
+    /// A sample is taken: the mean outlet speed of its `outlet_count` particles (summed to
+    /// `outlet_sum`), when there were any, and one more sample.
+    fn close_sample(&mut self, outlet_sum: Real, outlet_count: u64) {
         if outlet_count > 0 {
             self.outlet_speed_sum += outlet_sum / outlet_count as Real;
             self.outlet_speed_samples += 1;
@@ -355,11 +372,7 @@ impl VelocityField {
             self.sum_w[k] += p.velocity[i].z;
             self.visits[k] += 1;
         }
-        if outlet_count > 0 {
-            self.outlet_speed_sum += outlet_sum / outlet_count as Real;
-            self.outlet_speed_samples += 1;
-        }
-        self.samples += 1;
+        self.close_sample(outlet_sum, outlet_count);
     }
 
     /// Cylindrical silo: the azimuthal average mirrored onto the x–z grid (x = ±ρ, the
@@ -386,20 +399,7 @@ impl VelocityField {
 
     /// Mean velocity per cell (NaN where no particle was seen often enough to count as filled).
     pub fn mean_velocity(&self) -> (Vec<Real>, Vec<Real>) {
-        let min_visits = (self.samples / 4).max(1);
-        let mean = |sum: &Vec<Real>| -> Vec<Real> {
-            sum.iter()
-                .zip(&self.visits)
-                .map(|(s, &v)| {
-                    if v >= min_visits {
-                        s / v as Real
-                    } else {
-                        Real::NAN
-                    }
-                })
-                .collect()
-        };
-        (mean(&self.sum_u), mean(&self.sum_w))
+        cell_means(&self.sum_u, &self.sum_w, &self.visits, self.samples)
     }
 
     pub fn speed(&self) -> Vec<Real> {
