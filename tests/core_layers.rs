@@ -122,7 +122,7 @@ const MAX_FILE_LINES: usize = 900;
 
 /// Files still being split on their own branches (issue #17, item 5): out of the size checks
 /// until they land.
-const SIZE_EXEMPT: [&str; 2] = ["ros/node.rs", "scenario/silo.rs"];
+const SIZE_EXEMPT: [&str; 1] = ["scenario/silo.rs"];
 
 /// `text` with its comments, string and character literals blanked (newlines kept), so that
 /// every brace left is the code's.
