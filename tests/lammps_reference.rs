@@ -144,6 +144,8 @@ fn silo_dem_discharge_rate_agrees_with_the_recorded_lammps_runs() {
                 .is_some_and(|n| n.to_string_lossy().starts_with("lammps-seed-"))
         })
         .map(|p| p.join("result.json"))
+        // A run still in progress has no result yet.
+        .filter(|p| p.exists())
         .collect();
     recorded.sort();
     assert!(
