@@ -66,7 +66,12 @@
       threads: 0
     fill:
       settle_kinetic_energy_j: 1e-7
+      min_settle_time_s: 0.3
       max_settle_time_s: 4.0
+      settle_window_s: 0.1
+      settle_height_tolerance: 0.001
+      settle_wall_force_tolerance: 0.02
+      settle_damping_per_s: 10.0
       colour_layers: 8
       cache_dir: target/silo-dem-fills
     discharge:

@@ -226,9 +226,21 @@ impl Default for SolverConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FillConfig {
-    /// Settled when the mean kinetic energy per particle falls below this (J).
+    /// Settled only when the mean kinetic energy per particle is also below this (J).
     pub settle_kinetic_energy_j: f64,
+    /// Settling runs at least this long (s), then until the bed has stopped compacting.
+    pub min_settle_time_s: f64,
     pub max_settle_time_s: f64,
+    /// Length of the windows whose means of fill height and bin-wall force are compared (s).
+    pub settle_window_s: f64,
+    /// Settled when the mean fill height changes by less than this fraction between two
+    /// consecutive windows...
+    pub settle_height_tolerance: f64,
+    /// ... and the mean bin-wall normal force by less than this fraction.
+    pub settle_wall_force_tolerance: f64,
+    /// Mass-specific background damping γ while settling, F = −γ m v (1/s; 0 = off), as
+    /// LAMMPS `fix viscous`: off before the plug is removed.
+    pub settle_damping_per_s: f64,
     /// Number of alternating colour layers by initial height (paper Fig. 2a).
     pub colour_layers: u64,
     /// Reuse the settled fill from this directory when the configuration that shaped it matches.
@@ -239,7 +251,12 @@ impl Default for FillConfig {
     fn default() -> Self {
         Self {
             settle_kinetic_energy_j: 1.0e-7,
+            min_settle_time_s: 0.3,
             max_settle_time_s: 4.0,
+            settle_window_s: 0.1,
+            settle_height_tolerance: 1.0e-3,
+            settle_wall_force_tolerance: 0.02,
+            settle_damping_per_s: 10.0,
             colour_layers: 8,
             cache_dir: "target/silo-dem-fills".to_string(),
         }
@@ -830,13 +847,43 @@ const KEY_SPECS: &[KeySpec] = &[
     ),
     spec(
         "fill.settle_kinetic_energy_j",
-        "settled when mean kinetic energy per particle is below, J",
+        "settled only when mean kinetic energy per particle is also below, J",
         Some((0.0, POS)),
+        false,
+    ),
+    spec(
+        "fill.min_settle_time_s",
+        "settle at least this long before the criterion is judged, s (≤ max_settle_time_s)",
+        Some((0.0, 1000.0)),
         false,
     ),
     spec(
         "fill.max_settle_time_s",
         "upper bound of the settling phase, s",
+        Some((0.0, 1000.0)),
+        false,
+    ),
+    spec(
+        "fill.settle_window_s",
+        "settled when the means over two consecutive windows of this length agree, s",
+        Some((1e-3, 10.0)),
+        false,
+    ),
+    spec(
+        "fill.settle_height_tolerance",
+        "largest relative change of the mean fill height between the two windows",
+        Some((0.0, 1.0)),
+        false,
+    ),
+    spec(
+        "fill.settle_wall_force_tolerance",
+        "largest relative change of the bin walls' mean normal force between the two windows",
+        Some((0.0, 1.0)),
+        false,
+    ),
+    spec(
+        "fill.settle_damping_per_s",
+        "mass-specific background damping γ while settling (F = −γ m v; off before discharge), 1/s",
         Some((0.0, 1000.0)),
         false,
     ),
@@ -1219,6 +1266,16 @@ impl Config {
                 key: "particles.diameters_m".into(),
                 value: "[]".into(),
                 range: "at least one diameter".into(),
+            });
+        }
+        if self.fill.min_settle_time_s > self.fill.max_settle_time_s {
+            return Err(ConfigError::OutOfRange {
+                key: "fill.min_settle_time_s".into(),
+                value: self.fill.min_settle_time_s.to_string(),
+                range: format!(
+                    "[0, fill.max_settle_time_s = {}]",
+                    self.fill.max_settle_time_s
+                ),
             });
         }
         silo_geometry::check_geometry(self)

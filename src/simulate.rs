@@ -12,7 +12,7 @@ use crate::error::ConfigError;
 use crate::math::Real;
 use crate::measure::{self, VelocityField};
 use crate::report::output::{self, ParticleFrame};
-use crate::scenario::silo::{InsertShape, Silo, SiloError};
+use crate::scenario::silo::{FillSettling, InsertShape, Silo, SiloError};
 use crate::snapshot::Telemetry;
 
 #[derive(Debug, Error)]
@@ -113,6 +113,9 @@ pub struct Summary {
     pub interrupted: bool,
     pub fill_wall_seconds: Real,
     pub fill_top_m: Real,
+    /// How the fill was settled: the criterion, the background damping (off before the plug
+    /// was removed) and the simulated settling time.
+    pub fill_settling: FillSettling,
     pub steps: u64,
     pub wall_seconds: Real,
     pub ns_per_particle_step: Real,
@@ -501,6 +504,7 @@ impl Run {
             interrupted: crate::interrupt::requested(),
             fill_wall_seconds: self.fill_wall_seconds,
             fill_top_m: silo.fill_top,
+            fill_settling: silo.settling.clone(),
             steps: silo.world.step_count,
             wall_seconds: seconds,
             ns_per_particle_step: ns,

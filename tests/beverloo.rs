@@ -69,7 +69,8 @@ fn planar_discharge_rate_follows_beverloo() {
         "Beverloo fit: k = {k:.2}, C = {c:.3}, worst residual of W^(2/3) {:.2} %",
         100.0 * residual
     );
-    // Measured here: k = 0.97 with d the number-mean diameter (6.75 mm), C = 1.15; the
+    // Measured here: k = 1.11 with d the number-mean diameter (6.75 mm), C = 1.06 (k = 0.97,
+    // C = 1.15 from fills settled on the kinetic energy alone, before issue #20); the
     // literature's k is 1–3 for 3D orifices. The band is widened to 0.8 below so that the
     // figure stays visible in the log rather than being tuned away.
     assert!((0.8..=3.0).contains(&k), "k = {k}");

@@ -140,3 +140,38 @@ fn the_binary_refuses_bad_flags_without_a_panic() {
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn the_fill_settling_keys_are_refused_out_of_range_by_name() {
+    refuse(
+        "fill.min_settle_time_s=5",
+        &["'fill.min_settle_time_s' = 5", "fill.max_settle_time_s = 4"],
+    );
+    refuse(
+        "fill.settle_height_tolerance=1.5",
+        &["'fill.settle_height_tolerance' = 1.5", "[0, 1]"],
+    );
+    refuse(
+        "fill.settle_damping_per_s=-1",
+        &["'fill.settle_damping_per_s' = -1", "[0, 1000]"],
+    );
+    refuse(
+        "fill.settle_window_s=0",
+        &["'fill.settle_window_s' = 0", "[0.001, 10]"],
+    );
+    // Settling keys a run can take: the old rule (energy only) and a longer minimum.
+    let mut config = Config::paper();
+    for key in [
+        "fill.settle_damping_per_s=0",
+        "fill.min_settle_time_s=0.2",
+        "fill.settle_height_tolerance=1",
+        "fill.settle_wall_force_tolerance=1",
+        "fill.settle_kinetic_energy_j=1e-6",
+    ] {
+        config.apply_override(key).unwrap();
+    }
+    config.validate().unwrap();
+    assert!(config
+        .set_parameter("fill.min_settle_time_s", &ParameterValue::Double(3.5))
+        .is_ok());
+}
