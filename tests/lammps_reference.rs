@@ -162,6 +162,12 @@ fn silo_dem_discharge_rate_agrees_with_the_recorded_lammps_runs() {
         config.seed = seed;
         config.solver.threads = 1;
         config.fill.cache_dir = "target/silo-dem-fills".into();
+        // The deck settles by the kinetic-energy rule alone (after 0.2 s, undamped): so does
+        // silo-dem here, so that both discharge from beds settled alike.
+        config.fill.min_settle_time_s = 0.2;
+        config.fill.settle_damping_per_s = 0.0;
+        config.fill.settle_height_tolerance = 1.0;
+        config.fill.settle_wall_force_tolerance = 1.0;
         let dir = common::scratch::scratch(&format!("lammps-reference-silo-dem-{seed}"));
         let options = silo_dem::simulate::SimulateOptions {
             out_dir: Some(dir.clone()),

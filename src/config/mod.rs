@@ -284,6 +284,16 @@ impl Config {
                 range: "at least one diameter".into(),
             });
         }
+        if self.fill.min_settle_time_s > self.fill.max_settle_time_s {
+            return Err(ConfigError::OutOfRange {
+                key: "fill.min_settle_time_s".into(),
+                value: self.fill.min_settle_time_s.to_string(),
+                range: format!(
+                    "[0, fill.max_settle_time_s = {}]",
+                    self.fill.max_settle_time_s
+                ),
+            });
+        }
         silo_geometry::check_geometry(self)
     }
 

@@ -211,9 +211,21 @@ impl Default for SolverConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FillConfig {
-    /// Settled when the mean kinetic energy per particle falls below this (J).
+    /// Settled only when the mean kinetic energy per particle is also below this (J).
     pub settle_kinetic_energy_j: f64,
+    /// Settling runs at least this long (s), then until the bed has stopped compacting.
+    pub min_settle_time_s: f64,
     pub max_settle_time_s: f64,
+    /// Length of the windows whose means of fill height and bin-wall force are compared (s).
+    pub settle_window_s: f64,
+    /// Settled when the mean fill height changes by less than this fraction between two
+    /// consecutive windows...
+    pub settle_height_tolerance: f64,
+    /// ... and the mean bin-wall normal force by less than this fraction.
+    pub settle_wall_force_tolerance: f64,
+    /// Mass-specific background damping γ while settling, F = −γ m v (1/s; 0 = off), as
+    /// LAMMPS `fix viscous`: off before the plug is removed.
+    pub settle_damping_per_s: f64,
     /// Number of alternating colour layers by initial height (paper Fig. 2a).
     pub colour_layers: u64,
     /// Reuse the settled fill from this directory when the configuration that shaped it matches.
@@ -224,7 +236,12 @@ impl Default for FillConfig {
     fn default() -> Self {
         Self {
             settle_kinetic_energy_j: 1.0e-7,
+            min_settle_time_s: 0.3,
             max_settle_time_s: 4.0,
+            settle_window_s: 0.1,
+            settle_height_tolerance: 1.0e-3,
+            settle_wall_force_tolerance: 0.02,
+            settle_damping_per_s: 10.0,
             colour_layers: 8,
             cache_dir: "target/silo-dem-fills".to_string(),
         }
