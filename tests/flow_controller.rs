@@ -33,8 +33,10 @@ const UNREACHABLE: f64 = 0.5;
 const BAND: f64 = 0.015;
 const SETTLE_S: f64 = 3.0;
 const HOLD_S: f64 = 1.0;
-/// Simulated time after the unreachable step by which the command must sit at the limit.
-const SATURATE_S: f64 = 7.0;
+/// Simulated time after the unreachable step by which the command must sit at the limit: the
+/// integrator ramps at ki·e ≈ 0.25 × (0.5 − 0.2) = 0.075 m/s, so about 0.55 m / 0.075 m/s =
+/// 7.3 s (measured: 7.29 s).
+const SATURATE_S: f64 = 9.0;
 
 fn examples_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test binary path");
@@ -78,17 +80,27 @@ fn stamp(m: &FlowControl) -> f64 {
     m.header.stamp.as_nanos() as f64 * 1e-9
 }
 
-/// Waits (wall time, bounded) until the trace reaches simulated time `t`.
-fn wait_until(trace: &Trace, t: f64) {
+/// Waits (wall time, bounded) until the trace reaches simulated time `t`; a stall names the
+/// last sample and the node's warnings and errors (a solver that stopped says why there).
+fn wait_until(trace: &Trace, t: f64, node: &Node) {
     let end = Instant::now() + Duration::from_secs(480);
     loop {
-        if trace.lock().unwrap().last().is_some_and(|m| stamp(m) >= t) {
+        let last = trace.lock().unwrap().last().cloned();
+        if last.as_ref().is_some_and(|m| stamp(m) >= t) {
             return;
         }
-        assert!(
-            Instant::now() < end,
-            "the controller trace did not reach t = {t} s"
-        );
+        if Instant::now() >= end {
+            let log: Vec<String> = node
+                .drain_log()
+                .lines()
+                .filter(|l| (l.contains("ERROR") || l.contains("WARN")) && !l.contains("wrappers"))
+                .map(str::to_string)
+                .collect();
+            panic!(
+                "the controller trace did not reach t = {t} s; last sample {last:?}; node:\n{}",
+                log.join("\n")
+            );
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -103,9 +115,9 @@ fn window(trace: &Trace, from: f64, to: f64) -> Vec<FlowControl> {
         .collect()
 }
 
-fn assert_settled(trace: &Trace, setpoint: f64, step_at: f64) {
+fn assert_settled(trace: &Trace, setpoint: f64, step_at: f64, node: &Node) {
     let (from, to) = (step_at + SETTLE_S, step_at + SETTLE_S + HOLD_S);
-    wait_until(trace, to);
+    wait_until(trace, to, node);
     let w = window(trace, from, to);
     assert!(w.len() > 10, "{} samples in [{from}, {to}] s", w.len());
     let worst = w
@@ -119,26 +131,20 @@ fn assert_settled(trace: &Trace, setpoint: f64, step_at: f64) {
     );
 }
 
+/// The two reachable steps, then the unreachable one: some 20 s of simulated time, 106 and
+/// 141 s of wall time in all (node start and the example's build check included) in two runs
+/// on the shared 2-core machine.
 #[test]
-fn holds_a_stepped_setpoint() {
-    closed_loop(false);
-}
-
-/// Ignored: in the runs so far the trace stopped advancing once the command rose toward the
-/// descriptor's upper limit (the insert leaving the bed; see docs/flow_control.md), so this
-/// phase has not been seen to pass. `cargo test --release --test flow_controller -- --ignored`.
-#[test]
-#[ignore]
 fn holds_a_stepped_setpoint_and_saturates_an_unreachable_one() {
-    closed_loop(true);
+    closed_loop();
 }
 
-fn closed_loop(saturate: bool) {
+fn closed_loop() {
     let d = domain(4);
     let dir = scratch_dir("flow_controller");
     let node_mcap = dir.join("node.mcap");
     let flow_mcap = dir.join("flow.mcap");
-    let _node = Node::start(d, &["--record", node_mcap.to_str().unwrap()], &[]);
+    let node = Node::start(d, &["--record", node_mcap.to_str().unwrap()], &[]);
     let mut controller = Controller(
         Command::new(examples_dir().join("flow_controller"))
             .args(["--record", flow_mcap.to_str().unwrap()])
@@ -189,9 +195,9 @@ fn closed_loop(saturate: bool) {
     )
     .unwrap();
 
-    wait_until(&trace, 0.5);
+    wait_until(&trace, 0.5, &node);
     let start = stamp(trace.lock().unwrap().first().unwrap());
-    assert_settled(&trace, FIRST, start);
+    assert_settled(&trace, FIRST, start, &node);
 
     let step_at = stamp(trace.lock().unwrap().last().unwrap());
     control
@@ -201,11 +207,9 @@ fn closed_loop(saturate: bool) {
         control.get_double("target_mass_rate_kg_per_s").unwrap(),
         SECOND
     );
-    assert_settled(&trace, SECOND, step_at);
+    assert_settled(&trace, SECOND, step_at, &node);
 
-    if saturate {
-        saturates(&trace, &control, &silo, limits.to);
-    }
+    saturates(&trace, &control, &silo, limits.to, &node);
 
     interrupt(&mut controller.0);
     let out = dir.join("report");
@@ -224,7 +228,7 @@ fn closed_loop(saturate: bool) {
 
 /// Steps the setpoint beyond what the insert can do: the command ramps to the descriptor's
 /// limit, never falls back, and stays there.
-fn saturates(trace: &Trace, control: &ParamClient, silo: &ParamClient, limit: f64) {
+fn saturates(trace: &Trace, control: &ParamClient, silo: &ParamClient, limit: f64, node: &Node) {
     let sat_at = stamp(trace.lock().unwrap().last().unwrap());
     control
         .set_one(
@@ -232,8 +236,8 @@ fn saturates(trace: &Trace, control: &ParamClient, silo: &ParamClient, limit: f6
             ParameterValue::Double(UNREACHABLE),
         )
         .unwrap();
-    // The integrator ramps the command up (ki·e ≈ 0.09 m/s) and stops at the limit.
-    wait_until(trace, sat_at + SATURATE_S + 1.0);
+    // The integrator ramps the command up (ki·e ≈ 0.075 m/s) and stops at the limit.
+    wait_until(trace, sat_at + SATURATE_S + 1.0, node);
     let ramp = window(trace, sat_at, sat_at + SATURATE_S + 1.0);
     for pair in ramp.windows(2) {
         // No oscillation: the command only rises, never falls back.
@@ -242,6 +246,17 @@ fn saturates(trace: &Trace, control: &ParamClient, silo: &ParamClient, limit: f6
             "{pair:?}"
         );
     }
+    let reached = ramp
+        .iter()
+        .find(|m| m.command_height_above_orifice_m == limit)
+        .map(|m| stamp(m) - sat_at);
+    let last = ramp.last().unwrap();
+    println!(
+        "unreachable {UNREACHABLE} kg/s stepped at {sat_at:.2} s: command at the limit {limit:.4} m {reached:?} s after the step; at {:.2} s rate {:.4} kg/s, height {:.4} m",
+        stamp(last),
+        last.mass_kg_per_s,
+        last.height_above_orifice_m
+    );
     let w = window(trace, sat_at + SATURATE_S, sat_at + SATURATE_S + 1.0);
     assert!(w.len() > 10);
     for m in &w {
