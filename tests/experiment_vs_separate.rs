@@ -17,9 +17,12 @@ use std::time::Instant;
 use silo_dem::config::Config;
 use silo_dem::experiment::{measure::Window, run_experiment, ExperimentOptions, Plan, StepResult};
 use silo_dem::measure;
+use silo_dem::report::{color, LineChart};
 use silo_dem::simulate::Run;
 
 struct Setup {
+    /// Names the figure, target/test-out/live_vs_separate_{name}.png.
+    name: &'static str,
     start_up: &'static str,
     heights: &'static [f64],
     first_settle_s: f64,
@@ -28,6 +31,7 @@ struct Setup {
 }
 
 const REDUCED: Setup = Setup {
+    name: "reduced",
     start_up: "  silo.width_m: 0.2
   silo.outlet_width_m: 0.05
   insert.base_radius_m: 0.02
@@ -44,6 +48,7 @@ const REDUCED: Setup = Setup {
 };
 
 const PAPER: Setup = Setup {
+    name: "paper",
     start_up: "  particles.count: 1500
   solver.threads: 1
 ",
@@ -120,6 +125,7 @@ fn compare(setup: &Setup) {
     println!("| height (m) | sweep (particles/s) | separate (particles/s) | Δ/σ | move (s) | settling (s) |");
     println!("|---|---|---|---|---|---|");
     let mut failures = Vec::new();
+    let mut points = Vec::new();
     for (k, (step, (alone, _, _))) in experiment.steps.iter().zip(&separate_runs).enumerate() {
         assert!((step.height_above_orifice_m - heights[k]).abs() < 1e-12);
         assert!((alone.height_above_orifice_m - heights[k]).abs() < 1e-12);
@@ -131,6 +137,11 @@ fn compare(setup: &Setup) {
             + alone.discharge_rate_se_particles_per_s.powi(2))
         .sqrt();
         let ratio = (a - b).abs() / sigma;
+        points.push((
+            heights[k],
+            (a, step.discharge_rate_se_particles_per_s),
+            (b, alone.discharge_rate_se_particles_per_s),
+        ));
         // Settling: the running mean since arrival, on a 0.01 s grid, enters the band for good.
         let silo = &experiment.run.silo;
         let grid: Vec<f64> = (1..)
@@ -163,6 +174,10 @@ fn compare(setup: &Setup) {
             failures.push(format!("height {}: |Δ| = {ratio:.2} σ", heights[k]));
         }
     }
+    let figure = std::path::PathBuf::from("target/test-out")
+        .join(format!("live_vs_separate_{}.png", setup.name));
+    draw(&points, &figure);
+    println!("figure: {}", figure.display());
     let separate_wall: f64 = separate_runs.iter().map(|r| r.1).sum();
     let fills: Vec<String> = separate_runs
         .iter()
@@ -178,6 +193,60 @@ fn compare(setup: &Setup) {
         failures.is_empty(),
         "live differs from separate: {failures:?}"
     );
+}
+
+/// (rate, standard error), particles/s.
+type Rate = (f64, f64);
+
+/// Steady rate per height, the sweep's and the separate runs' side by side (the separate runs
+/// a little to the right so the bars do not cover each other), ±1 standard error bars.
+fn draw(points: &[(f64, Rate, Rate)], path: &std::path::Path) {
+    let offset = 0.04 * (points.last().unwrap().0 - points[0].0);
+    let arms = [
+        (
+            "one live sweep",
+            0.0,
+            points.iter().map(|p| p.1).collect::<Vec<_>>(),
+        ),
+        (
+            "separate runs",
+            offset,
+            points.iter().map(|p| p.2).collect(),
+        ),
+    ];
+    let mut chart = LineChart::new(
+        "one sweep vs separate runs, 60 deg insert (+/-1 std. error)",
+        "insert height above the orifice (m)",
+        "discharge rate (particles/s)",
+    );
+    for (name, dx, arm) in &arms {
+        let x: Vec<f64> = points.iter().map(|p| p.0 + dx).collect();
+        let y: Vec<f64> = arm.iter().map(|q| q.0).collect();
+        chart.series(name, &x, &y);
+    }
+    let (low, high) = arms
+        .iter()
+        .flat_map(|a| a.2.iter())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+            (lo.min(q.0 - q.1), hi.max(q.0 + q.1))
+        });
+    let pad = 0.1 * (high - low);
+    chart.y_range(low - pad, high + pad).markers(true);
+    let mut figure = chart.render();
+    for (k, (_, dx, arm)) in arms.iter().enumerate() {
+        let ink = color::qualitative(k);
+        for (p, &(y, se)) in points.iter().zip(arm) {
+            let (px, top) = figure.area.to_pixel(p.0 + dx, y + se);
+            let (_, bottom) = figure.area.to_pixel(p.0 + dx, y - se);
+            figure.canvas.line(px, top, px, bottom, 1.5, ink);
+            figure.canvas.line(px - 4.0, top, px + 4.0, top, 1.5, ink);
+            figure
+                .canvas
+                .line(px - 4.0, bottom, px + 4.0, bottom, 1.5, ink);
+        }
+    }
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    figure.save_png(path).unwrap();
 }
 
 #[test]
