@@ -5,28 +5,29 @@
 //!
 //! ```text
 //! sros2_peer [--enclave /silo_dem_monitor] [--node /silo_dem] clock SECONDS
-//! sros2_peer ... get NAME SECONDS
+//! sros2_peer ... get NAME SECONDS            ({"get": 90.0}, or "not set")
 //! sros2_peer ... set NAME VALUE SECONDS      (VALUE: a double)
 //! ```
-//! `clock` counts the `/clock` messages received in SECONDS (stops at 20). `get`/`set` wait up to SECONDS
-//! for the service and its reply; a client the local access control refuses to create is
-//! reported as `"denied"`.
+//! `clock` counts the `/clock` messages received in SECONDS (stops at 20). `get`/`set` call the
+//! node's parameter service through [`silo_dem::ros::param_client::call`] (the request is
+//! written again until answered, no spinner needed) for up to SECONDS; a client the local
+//! access control refuses to create is reported as `"denied"`.
 
-use std::future::Future;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _};
-use futures::FutureExt;
-use ros2_client::rcl_interfaces::{
-    GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse,
-};
 use ros2_client::{
     qos::{History, WhenFull},
-    Context, MessageTypeName, Name, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile,
-    ServiceMapping, ServiceTypeName,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile, ServiceMapping,
+    ServiceTypeName,
 };
-use serde_json::json;
-use silo_dem::msg::Clock;
+use serde_json::{json, Value};
+use silo_dem::config::ParameterValue;
+use silo_dem::msg::{self, Clock, ParameterType};
+use silo_dem::ros::interfaces::{
+    GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse,
+};
+use silo_dem::ros::param_client::{call, service_qos, ParamClientError};
 use silo_dem::ros::security::{context_options, resolve, SecurityEnv};
 
 fn main() -> anyhow::Result<()> {
@@ -47,12 +48,9 @@ fn main() -> anyhow::Result<()> {
             _ => bail!("unknown option {flag}"),
         }
     }
+    let arg = |i: usize, what: &str| args.get(i).with_context(|| format!("{what} missing"));
     let seconds = |i: usize| -> anyhow::Result<Duration> {
-        let s: f64 = args
-            .get(i)
-            .context("SECONDS missing")?
-            .parse()
-            .context("SECONDS")?;
+        let s: f64 = arg(i, "SECONDS")?.parse().context("SECONDS")?;
         Ok(Duration::from_secs_f64(s))
     };
     let domain = std::env::var("ROS_DOMAIN_ID")
@@ -72,128 +70,34 @@ fn main() -> anyhow::Result<()> {
                 .start_parameter_services(false),
         )
         .map_err(|e| anyhow::anyhow!("node: {e:?}"))?;
-    let spinner = node
-        .spinner()
-        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let qos = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .history(History::KeepLast { depth: 10 });
 
     let line = match args.first().map(String::as_str) {
-        Some("clock") => {
-            let duration = seconds(1)?;
-            let topic = node
-                .create_topic(
-                    &Name::new("/", "clock").expect("name"),
-                    MessageTypeName::new("rosgraph_msgs", "Clock"),
-                    &qos,
-                )
-                .map_err(|e| anyhow::anyhow!("topic: {e:?}"))?;
-            match node.create_subscription::<Clock>(&topic, None) {
-                Err(e) => json!({ "clock": "denied", "error": format!("{e:?}") }),
-                Ok(sub) => {
-                    let end = Instant::now() + duration;
-                    let mut count = 0u64;
-                    let mut last = None;
-                    // 20 messages are enough; the rest of the window is for slow handshakes.
-                    while Instant::now() < end && count < 20 {
-                        match sub.take() {
-                            Ok(Some((m, _))) => {
-                                count += 1;
-                                last = Some(m.clock.sec as f64 + m.clock.nanosec as f64 * 1e-9);
-                            }
-                            _ => std::thread::sleep(Duration::from_millis(5)),
-                        }
-                    }
-                    json!({ "clock": count, "last": last })
-                }
-            }
-        }
+        Some("clock") => clock(&mut node, seconds(1)?)?,
         Some("get") => {
-            let name = args.get(1).context("NAME missing")?.clone();
-            let duration = seconds(2)?;
-            match node.create_client::<GetParametersRequest, GetParametersResponse>(
-                ServiceMapping::Enhanced,
-                &service_name(&target, "get_parameters")?,
-                &ServiceTypeName::new("rcl_interfaces", "GetParameters"),
-                qos.clone(),
-                qos.clone(),
-            ) {
-                Err(e) => json!({ "get": "denied", "error": format!("{e:?}") }),
-                Ok(client) => {
-                    let call = async {
-                        client.wait_for_service(&node).await;
-                        settle_keys();
-                        let id = client
-                            .async_send_request(GetParametersRequest {
-                                names: vec![name.clone()],
-                            })
-                            .await
-                            .map_err(|e| format!("{e:?}"))?;
-                        client
-                            .async_receive_response(id)
-                            .await
-                            .map_err(|e| format!("{e:?}"))
-                    };
-                    match within(duration, call) {
-                        None => json!({ "get": "timeout" }),
-                        Some(Err(e)) => json!({ "get": "error", "error": e }),
-                        Some(Ok(r)) => {
-                            let value = r.values.into_iter().next().map(ParameterValue::from);
-                            json!({ "get": format!("{value:?}") })
-                        }
-                    }
-                }
-            }
+            let request = GetParametersRequest {
+                names: vec![arg(1, "NAME")?.clone()],
+            };
+            let reply = |r: GetParametersResponse| match r.values.first() {
+                Some(v) if v.r#type == ParameterType::PARAMETER_DOUBLE => json!(v.double_value),
+                _ => json!("not set"),
+            };
+            let service = Service::new(&target, "get_parameters", "GetParameters", "get");
+            service.call(&mut node, request, seconds(2)?, reply)?
         }
         Some("set") => {
-            let name = args.get(1).context("NAME missing")?.clone();
-            let value: f64 = args
-                .get(2)
-                .context("VALUE missing")?
-                .parse()
-                .context("VALUE")?;
-            let duration = seconds(3)?;
-            match node.create_client::<SetParametersRequest, SetParametersResponse>(
-                ServiceMapping::Enhanced,
-                &service_name(&target, "set_parameters")?,
-                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-                qos.clone(),
-                qos.clone(),
-            ) {
-                Err(e) => json!({ "set": "denied", "error": format!("{e:?}") }),
-                Ok(client) => {
-                    let call = async {
-                        client.wait_for_service(&node).await;
-                        settle_keys();
-                        let request = SetParametersRequest {
-                            parameter: vec![Parameter {
-                                name: name.clone(),
-                                value: ParameterValue::Double(value),
-                            }
-                            .into()],
-                        };
-                        let id = client
-                            .async_send_request(request)
-                            .await
-                            .map_err(|e| format!("{e:?}"))?;
-                        client
-                            .async_receive_response(id)
-                            .await
-                            .map_err(|e| format!("{e:?}"))
-                    };
-                    match within(duration, call) {
-                        None => json!({ "set": "timeout" }),
-                        Some(Err(e)) => json!({ "set": "error", "error": e }),
-                        Some(Ok(r)) => {
-                            let ok = r.results.first().map(|r| r.successful);
-                            let reason = r.results.first().map(|r| r.reason.clone());
-                            json!({ "set": if ok == Some(true) { "ok" } else { "refused" }, "reason": reason })
-                        }
-                    }
-                }
-            }
+            let value: f64 = arg(2, "VALUE")?.parse().context("VALUE")?;
+            let request = SetParametersRequest {
+                parameters: vec![msg::Parameter {
+                    name: arg(1, "NAME")?.clone(),
+                    value: (&ParameterValue::Double(value)).into(),
+                }],
+            };
+            let reply = |r: SetParametersResponse| match r.results.first() {
+                Some(r) if r.successful => json!("ok"),
+                _ => json!("refused"),
+            };
+            let service = Service::new(&target, "set_parameters", "SetParameters", "set");
+            service.call(&mut node, request, seconds(3)?, reply)?
         }
         _ => bail!(
             "usage: sros2_peer [--enclave E] [--node N] clock S | get NAME S | set NAME VALUE S"
@@ -204,29 +108,94 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn service_name(node: &str, service: &str) -> anyhow::Result<Name> {
-    Name::new(node, service).map_err(|e| anyhow::anyhow!("service name {node}/{service}: {e:?}"))
-}
-
-/// RustDDS matches secured endpoints before their key exchange is done, and a request or
-/// reply written in that window can be lost for good (docs/security.md): give it time.
-fn settle_keys() {
-    if std::env::var("ROS_SECURITY_ENABLE").as_deref() == Ok("true") {
-        std::thread::sleep(Duration::from_secs(2));
-    }
-}
-
-/// Runs `fut` to completion or gives up after `limit` (a sleeping thread wakes the executor).
-fn within<T>(limit: Duration, fut: impl Future<Output = T>) -> Option<T> {
-    let (tx, rx) = futures::channel::oneshot::channel::<()>();
-    std::thread::spawn(move || {
-        std::thread::sleep(limit);
-        let _ = tx.send(());
-    });
-    futures::executor::block_on(async {
-        futures::select! {
-            v = fut.fuse() => Some(v),
-            _ = rx.fuse() => None,
+/// Counts `/clock` messages for `duration` (20 are enough; the rest of the window is for a
+/// slow handshake).
+fn clock(node: &mut Node, duration: Duration) -> anyhow::Result<Value> {
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 10 });
+    let topic = node
+        .create_topic(
+            &Name::new("/", "clock").expect("name"),
+            MessageTypeName::new("rosgraph_msgs", "Clock"),
+            &qos,
+        )
+        .map_err(|e| anyhow::anyhow!("topic: {e:?}"))?;
+    let sub = match node.create_subscription::<Clock>(&topic, None) {
+        Err(e) => return Ok(json!({ "clock": "denied", "error": format!("{e:?}") })),
+        Ok(sub) => sub,
+    };
+    // The spinner's own /clock reader is a second reader of /clock in this participant (the
+    // case of vendor/rustdds/PATCHED.md change 5). It starts only now: RustDDS 0.15.1 can
+    // deadlock when two threads create endpoints at once (a reader's access check holds the
+    // security plugins while it locks the participant, create_topic the other way round).
+    let spinner = node
+        .spinner()
+        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let end = Instant::now() + duration;
+    let mut count = 0u64;
+    let mut last = None;
+    while Instant::now() < end && count < 20 {
+        match sub.take() {
+            Ok(Some((m, _))) => {
+                count += 1;
+                last = Some(m.clock.sec as f64 + m.clock.nanosec as f64 * 1e-9);
+            }
+            _ => std::thread::sleep(Duration::from_millis(5)),
         }
-    })
+    }
+    Ok(json!({ "clock": count, "last": last }))
+}
+
+/// One `rcl_interfaces` service of the target node, and the JSON key its outcome goes under.
+struct Service<'a> {
+    node: &'a str,
+    service: &'a str,
+    type_name: &'a str,
+    key: &'a str,
+}
+
+impl<'a> Service<'a> {
+    fn new(node: &'a str, service: &'a str, type_name: &'a str, key: &'a str) -> Self {
+        Service {
+            node,
+            service,
+            type_name,
+            key,
+        }
+    }
+
+    /// `{key: reply(..)}`, or `"denied"` (access control refused the client), `"timeout"`,
+    /// `"error"`.
+    fn call<Req, Resp>(
+        &self,
+        node: &mut Node,
+        request: Req,
+        limit: Duration,
+        reply: impl FnOnce(Resp) -> Value,
+    ) -> anyhow::Result<Value>
+    where
+        Req: ros2_client::Message + Clone + 'static,
+        Resp: ros2_client::Message + 'static,
+    {
+        let name = Name::new(self.node, self.service)
+            .map_err(|e| anyhow::anyhow!("service name {}/{}: {e:?}", self.node, self.service))?;
+        let client = node.create_client::<Req, Resp>(
+            ServiceMapping::Enhanced,
+            &name,
+            &ServiceTypeName::new("rcl_interfaces", self.type_name),
+            service_qos(),
+            service_qos(),
+        );
+        let key = self.key;
+        Ok(match client {
+            Err(e) => json!({ key: "denied", "error": format!("{e:?}") }),
+            Ok(client) => match call(&client, request, &format!("{name}"), limit) {
+                Ok(r) => json!({ key: reply(r) }),
+                Err(ParamClientError::Timeout { .. }) => json!({ key: "timeout" }),
+                Err(e) => json!({ key: "error", "error": e.to_string() }),
+            },
+        })
+    }
 }

@@ -5,8 +5,8 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::time::Duration;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use common::node_process::{domain, manifest_dir, scratch_dir, Node};
 use serde_json::Value;
@@ -68,7 +68,23 @@ fn peer(domain: u16, env: &[(String, String)], enclave: Option<&str>, args: &[&s
     if let Some(e) = enclave {
         cmd.args(["--enclave", e]);
     }
-    let out = cmd.args(args).output().expect("run sros2_peer");
+    // A peer that outlives every window it was given is hung (a RustDDS deadlock, see
+    // examples/sros2_peer.rs): fail the test instead of hanging it.
+    let mut child = cmd
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run sros2_peer");
+    let end = Instant::now() + Duration::from_secs(120);
+    while child.try_wait().expect("wait for sros2_peer").is_none() {
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("sros2_peer {args:?} still running after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let out = child.wait_with_output().expect("sros2_peer output");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -79,40 +95,30 @@ fn peer(domain: u16, env: &[(String, String)], enclave: Option<&str>, args: &[&s
     serde_json::from_str(line).unwrap_or_else(|e| panic!("peer output {line:?}: {e}"))
 }
 
-// Ignored: with a keystore made seconds before, the secured peer often receives no /clock
-// under RustDDS 0.15.1 security (docs/security.md, "Known issues"); it passed on a keystore
-// made earlier. Run it with `cargo test --features security --test sros2 -- --ignored`.
+// Each peer call is a participant of its own: the node authenticates it and exchanges keys
+// anew every time. The set reply is not 4-byte aligned: vendor/rustdds/PATCHED.md change 4.
 #[test]
-#[ignore = "secured /clock exchange is flaky under RustDDS security (docs/security.md)"]
-fn secured_peers_get_what_their_permissions_allow_and_others_nothing() {
-    let ks = keystore("exchange");
+fn secured_parameter_services_follow_the_permissions() {
+    let ks = keystore("params");
     let d = domain(0);
     let env = secure_env(&ks, "Enforce");
     let node = Node::start_env(d, &[], &["--enclave", "/silo_dem"], &env);
 
-    // A secured peer with full permissions: topics and parameters both ways.
-    let clock = peer(d, &env, Some("/silo_dem_peer"), &["clock", "30"]);
-    assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
-    // The change is applied; its reply is often lost under RustDDS security (docs/security.md,
-    // "Known issues"), so the reply is not asserted, the value read back is.
-    let set = peer(d, &env, Some("/silo_dem_peer"), &["set", ANGLE, "90", "10"]);
-    assert!(set["set"] == "ok" || set["set"] == "timeout", "{set}");
+    // A secured peer with full permissions: set, then read back.
+    let set = peer(d, &env, Some("/silo_dem_peer"), &["set", ANGLE, "90", "20"]);
+    assert_eq!(set["set"], "ok", "{set}");
     let get = peer(d, &env, Some("/silo_dem_peer"), &["get", ANGLE, "20"]);
-    assert_eq!(get["get"], "Some(Double(90.0))", "{get}");
+    assert_eq!(get["get"], 90.0, "{get}");
 
-    // No credentials: no topic, no service, nothing changes.
-    let clock = peer(d, &[], None, &["clock", "8"]);
-    assert_eq!(clock["clock"], 0, "{clock}");
+    // No credentials: no service, nothing changes.
     let set = peer(d, &[], None, &["set", ANGLE, "45", "5"]);
     assert_eq!(set["set"], "timeout", "{set}");
     let get = peer(d, &[], None, &["get", ANGLE, "5"]);
     assert_eq!(get["get"], "timeout", "{get}");
 
-    // Monitoring: subscribes and reads parameters, but its set is denied.
-    let clock = peer(d, &env, Some("/silo_dem_monitor"), &["clock", "30"]);
-    assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
+    // Monitoring: reads parameters, but its set client is refused by access control.
     let get = peer(d, &env, Some("/silo_dem_monitor"), &["get", ANGLE, "20"]);
-    assert_eq!(get["get"], "Some(Double(90.0))", "{get}");
+    assert_eq!(get["get"], 90.0, "{get}");
     let set = peer(
         d,
         &env,
@@ -127,7 +133,26 @@ fn secured_peers_get_what_their_permissions_allow_and_others_nothing() {
 
     // Neither the credential-less nor the monitoring set reached the node.
     let get = peer(d, &env, Some("/silo_dem_peer"), &["get", ANGLE, "20"]);
-    assert_eq!(get["get"], "Some(Double(90.0))", "{get}");
+    assert_eq!(get["get"], 90.0, "{get}");
+    node.interrupt(Duration::from_secs(30));
+}
+
+// Ignored: a secured peer receives no /clock in about one call in three (keys exchanged on
+// both sides, docs/security.md "Known issues"). Run it with
+// `cargo test --release --features security --test sros2 -- --ignored`.
+#[test]
+#[ignore = "secured /clock delivery is flaky under RustDDS security (docs/security.md)"]
+fn secured_clock_reaches_secured_peers_only() {
+    let ks = keystore("clock");
+    let d = domain(4);
+    let env = secure_env(&ks, "Enforce");
+    let node = Node::start_env(d, &[], &["--enclave", "/silo_dem"], &env);
+    let clock = peer(d, &env, Some("/silo_dem_peer"), &["clock", "30"]);
+    assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
+    let clock = peer(d, &[], None, &["clock", "8"]);
+    assert_eq!(clock["clock"], 0, "{clock}");
+    let clock = peer(d, &env, Some("/silo_dem_monitor"), &["clock", "30"]);
+    assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
     node.interrupt(Duration::from_secs(30));
 }
 

@@ -100,7 +100,8 @@ rules() { # rules PROFILE: the grant's rules
         monitor)
             # rq/<service>Request is what a client writes, rr/<service>Reply what it reads.
             echo "<deny_rule>$domains<publish>$(topics 'rq/*/set_parametersRequest' 'rq/*/set_parameters_atomicallyRequest')</publish></deny_rule>"
-            echo "<allow_rule>$domains<publish>$(topics ros_discovery_info rt/rosout \
+            # rt/parameter_events: every ROS node (rclcpp's, ros2-client's) publishes its own.
+            echo "<allow_rule>$domains<publish>$(topics ros_discovery_info rt/rosout rt/parameter_events \
                 'rq/*/get_parametersRequest' 'rq/*/get_parameter_typesRequest' \
                 'rq/*/list_parametersRequest' 'rq/*/describe_parametersRequest')</publish><subscribe>$(topics '*')</subscribe></allow_rule>"
             ;;

@@ -71,7 +71,7 @@ pub struct ParamClient {
 }
 
 /// rclcpp's services default: reliable, volatile, keep last 10 (what the node serves with).
-fn service_qos() -> QosProfile {
+pub fn service_qos() -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::Volatile)
@@ -232,8 +232,9 @@ fn check_len(service: &str, expected: usize, got: usize) -> Result<(), ParamClie
     }
 }
 
-/// Sends `request` (again every RESEND_EVERY) until its reply arrives or `timeout` passes.
-fn call<Req, Resp>(
+/// Sends `request` (again every RESEND_EVERY) until its reply arrives or `timeout` passes;
+/// for a client of one service (examples/sros2_peer calls one at a time).
+pub fn call<Req, Resp>(
     client: &Client<Req, Resp>,
     request: Req,
     service: &str,
