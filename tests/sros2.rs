@@ -137,11 +137,10 @@ fn secured_parameter_services_follow_the_permissions() {
     node.interrupt(Duration::from_secs(30));
 }
 
-// Ignored: a secured peer receives no /clock in about one call in three (keys exchanged on
-// both sides, docs/security.md "Known issues"). Run it with
-// `cargo test --release --features security --test sros2 -- --ignored`.
+// /clock was lost in about one secured call in three while the peer's spinner created its
+// readers at the same time as the peer's own subscription (docs/security.md, "Known
+// issues"); examples/sros2_peer now subscribes first.
 #[test]
-#[ignore = "secured /clock delivery is flaky under RustDDS security (docs/security.md)"]
 fn secured_clock_reaches_secured_peers_only() {
     let ks = keystore("clock");
     let d = domain(4);
