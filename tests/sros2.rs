@@ -95,14 +95,20 @@ fn peer(domain: u16, env: &[(String, String)], enclave: Option<&str>, args: &[&s
     serde_json::from_str(line).unwrap_or_else(|e| panic!("peer output {line:?}: {e}"))
 }
 
+/// A fresh keystore and `silo-dem node` under Enforce with the `/silo_dem` enclave, on the
+/// test's domain `offset`: the domain, the peers' security environment, the node.
+fn secured_node(name: &str, offset: u16) -> (u16, Vec<(String, String)>, Node) {
+    let env = secure_env(&keystore(name), "Enforce");
+    let d = domain(offset);
+    let node = Node::start_env(d, &[], &["--enclave", "/silo_dem"], &env);
+    (d, env, node)
+}
+
 // Each peer call is a participant of its own: the node authenticates it and exchanges keys
 // anew every time. The set reply is not 4-byte aligned: vendor/rustdds/PATCHED.md change 4.
 #[test]
 fn secured_parameter_services_follow_the_permissions() {
-    let ks = keystore("params");
-    let d = domain(0);
-    let env = secure_env(&ks, "Enforce");
-    let node = Node::start_env(d, &[], &["--enclave", "/silo_dem"], &env);
+    let (d, env, node) = secured_node("params", 0);
 
     // A secured peer with full permissions: set, then read back.
     let set = peer(d, &env, Some("/silo_dem_peer"), &["set", ANGLE, "90", "20"]);
@@ -142,10 +148,7 @@ fn secured_parameter_services_follow_the_permissions() {
 // issues"); examples/sros2_peer now subscribes first.
 #[test]
 fn secured_clock_reaches_secured_peers_only() {
-    let ks = keystore("clock");
-    let d = domain(4);
-    let env = secure_env(&ks, "Enforce");
-    let node = Node::start_env(d, &[], &["--enclave", "/silo_dem"], &env);
+    let (d, env, node) = secured_node("clock", 4);
     let clock = peer(d, &env, Some("/silo_dem_peer"), &["clock", "30"]);
     assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
     let clock = peer(d, &[], None, &["clock", "8"]);
