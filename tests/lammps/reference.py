@@ -37,7 +37,7 @@ def insert_vertices():
 
 
 class SplitMix64:
-    """silo-dem's `next_random` (src/scenario/silo.rs), bit for bit."""
+    """silo-dem's `next_random` (src/scenario/silo/mod.rs), bit for bit."""
 
     def __init__(self, state):
         self.state = state & MASK

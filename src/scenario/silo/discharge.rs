@@ -1,0 +1,183 @@
+//! Discharge: the plug removed, discharged particles counted and, with recirculation, put
+//! back above the fill where there is room.
+
+use serde::{Deserialize, Serialize};
+
+use super::{next_random, Silo};
+use crate::config::SiloGeometry;
+use crate::math::{vec3, Real, Vector3};
+use crate::particles::flags;
+use crate::walls::WallSet;
+
+/// Discharged particles so far.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct DischargeCount {
+    pub particles: u64,
+    pub mass: Real,
+    /// (discharge time, cumulative particles, cumulative mass) at each discharge event.
+    pub history: Vec<(Real, u64, Real)>,
+}
+
+impl Silo {
+    /// Removes the plug: discharge starts now (t = 0 of the discharge).
+    pub fn start_discharge(&mut self) {
+        self.world.set_wall_enabled(self.plug, false);
+        self.discharge_start = Some(self.world.time);
+    }
+
+    /// Simulation time since the plug was removed.
+    pub fn discharge_time(&self) -> Real {
+        self.discharge_start.map_or(0.0, |t0| self.world.time - t0)
+    }
+
+    /// Removes (or queues for re-insertion at the top) the particles that fell below the
+    /// removal depth.
+    pub(super) fn collect_discharged(&mut self) {
+        let Some(t0) = self.discharge_start else {
+            return;
+        };
+        let limit = -self.config.discharge.removal_depth_m;
+        let n = self.world.particles.len();
+        for i in 0..n {
+            if self.world.particles.flags[i] & flags::ACTIVE == 0
+                || self.world.particles.position[i].z > limit
+            {
+                continue;
+            }
+            let mass = self.world.particles.mass[i];
+            self.discharge.particles += 1;
+            self.discharge.mass += mass;
+            self.discharge.history.push((
+                self.world.time - t0,
+                self.discharge.particles,
+                self.discharge.mass,
+            ));
+            self.world.deactivate(i);
+            if self.config.discharge.recirculate {
+                self.pending_reinsertion.push(i);
+            }
+        }
+        if !self.pending_reinsertion.is_empty() {
+            self.reinsert_pending();
+        }
+    }
+
+    /// Puts waiting particles back in a band above the settled fill where there is room, in
+    /// queue order; once one finds no room the band is full for this step and the rest wait
+    /// for the next (never into an overlap). Stopping there bounds a step's search to one
+    /// failed particle: trying every waiting one, every step, made a crowded band cost
+    /// waiting × 8 × N distance checks per step and the run crawl.
+    fn reinsert_pending(&mut self) {
+        let mut waiting = std::mem::take(&mut self.pending_reinsertion);
+        let mut placed = 0;
+        for &i in &waiting {
+            let Some(position) = self.reinsertion_site(i) else {
+                break;
+            };
+            self.world
+                .reinsert(i, position, Vector3::new(0.0, 0.0, -0.1));
+            placed += 1;
+        }
+        waiting.drain(..placed);
+        self.pending_reinsertion = waiting;
+    }
+
+    /// Lowest and highest z of the insert while it is there.
+    fn insert_extent(&self) -> Option<(Real, Real)> {
+        let index = self.insert?;
+        if !self.world.walls.get(index).enabled {
+            return None;
+        }
+        let z = self
+            .insert_kinematics
+            .current
+            .vertices()
+            .into_iter()
+            .map(|v| v[1]);
+        Some(z.fold((Real::INFINITY, Real::NEG_INFINITY), |(lo, hi), z| {
+            (lo.min(z), hi.max(z))
+        }))
+    }
+
+    /// A spot in the band above the settled fill where particle `i` is clear, by a tenth of its
+    /// radius, of every active particle and every enabled wall; `None` after 8 tries. An insert
+    /// raised into the band (it rises through it on its way up, or parks there above the bed)
+    /// would fill much of it: the band then starts one diameter above the insert's top instead,
+    /// and the spheres fall onto the insert and slide off into the bed.
+    fn reinsertion_site(&mut self, i: usize) -> Option<Vector3> {
+        let p = &self.world.particles;
+        let radius = p.radius[i];
+        let diameter = self.config.max_diameter_m();
+        let mut low = self.fill_top + diameter;
+        if let Some((bottom, top)) = self.insert_extent() {
+            if top > low - diameter && bottom < low + 5.0 * diameter {
+                low = top + diameter;
+            }
+        }
+        let low = low.min(self.layout.height - 2.0 * diameter);
+        let high = (low + 4.0 * diameter).min(self.layout.height - radius);
+        let half = 0.5 * self.layout.width - 1.5 * radius;
+        let clearance = radius + 0.1 * radius;
+        let free = |candidate: &Vector3| {
+            (0..p.len()).all(|j| {
+                !p.is_active(j) || (p.position[j] - candidate).norm() > p.radius[j] + clearance
+            }) && clear_of_walls(
+                &self.world.walls,
+                self.insert,
+                candidate,
+                clearance,
+                self.layout.width,
+            )
+        };
+        let cylindrical = self.config.silo.geometry == SiloGeometry::Cylindrical;
+        for _ in 0..8 {
+            let candidate = if cylindrical {
+                // Uniform over the disk of radius `half`.
+                let rho = half * next_random(&mut self.rng_state).sqrt();
+                let phi = std::f64::consts::TAU * next_random(&mut self.rng_state);
+                let z = low + next_random(&mut self.rng_state) * (high - low);
+                vec3(rho * phi.cos(), rho * phi.sin(), z)
+            } else {
+                let x = (next_random(&mut self.rng_state) * 2.0 - 1.0) * half;
+                let z = low + next_random(&mut self.rng_state) * (high - low);
+                vec3(x, 0.0, z)
+            };
+            if free(&candidate) {
+                return Some(candidate);
+            }
+        }
+        None
+    }
+
+    /// Particles waiting to be recirculated.
+    pub fn pending_reinsertions(&self) -> usize {
+        self.pending_reinsertion.len()
+    }
+}
+
+/// Whether a sphere centred at `centre` keeps `clearance` from every enabled wall. A raised
+/// insert can sit in the reinsertion band (it rises through it on its way up, or hovers there
+/// above the bed); a sphere dropped inside it would start behind its surface, where the contact
+/// law has no valid answer (the run stopped on an excessive overlap), or, deeper than its
+/// contact range, would not touch it at all. So the insert, a solid, is also asked from `reach`
+/// away, which covers its whole interior.
+fn clear_of_walls(
+    walls: &WallSet,
+    insert: Option<u16>,
+    centre: &Vector3,
+    clearance: Real,
+    reach: Real,
+) -> bool {
+    walls.walls.iter().enumerate().all(|(w, wall)| {
+        let range = if insert == Some(w as u16) {
+            reach
+        } else {
+            clearance
+        };
+        !wall.enabled
+            || wall
+                .geometry
+                .closest_point(centre, range)
+                .is_none_or(|hit| hit.distance > clearance)
+    })
+}
