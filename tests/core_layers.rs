@@ -120,10 +120,6 @@ fn the_scan_sees_grouped_and_nested_paths() {
 const MAX_FUNCTION_LINES: usize = 150;
 const MAX_FILE_LINES: usize = 900;
 
-/// Files still being split on their own branches (issue #17, item 5): out of the size checks
-/// until they land.
-const SIZE_EXEMPT: [&str; 1] = ["scenario/silo.rs"];
-
 /// `text` with its comments, string and character literals blanked (newlines kept), so that
 /// every brace left is the code's.
 fn blank_literals(text: &str) -> String {
@@ -277,9 +273,6 @@ fn no_file_or_function_in_src_is_over_the_house_sizes() {
     let mut offences = Vec::new();
     for file in &files {
         let shown = file.strip_prefix(&src).unwrap().display().to_string();
-        if SIZE_EXEMPT.contains(&shown.as_str()) {
-            continue;
-        }
         let text = std::fs::read_to_string(file).unwrap();
         let lines = text.lines().count();
         if lines > MAX_FILE_LINES {
