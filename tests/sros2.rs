@@ -220,3 +220,110 @@ fn enforce_names_the_missing_file_and_permissive_runs_unsecured() {
     assert!(clock["clock"].as_u64().unwrap_or(0) > 0, "{clock}");
     node.interrupt(Duration::from_secs(30));
 }
+
+// One secured participant, endpoints and topics created from two threads at once (a
+// ros2-client spinner creating its readers while `main` creates a client). RustDDS took the
+// participant and security-plugins locks in opposite orders there and could hang for good:
+// vendor/rustdds/PATCHED.md change 6. A hang fails the test after a bound far above a run.
+// Each reader/writer pair has a topic of its own: many matched endpoints on one secured topic
+// hang RustDDS another way (docs/security.md, known issues), which this test is not about.
+#[test]
+fn endpoints_and_topics_created_from_two_threads_do_not_deadlock() {
+    use ros2_client::dds::rustdds::{
+        DomainParticipantBuilder, DomainParticipantSecurityConfigFiles, QosPolicyBuilder, TopicKind,
+    };
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{mpsc, Arc};
+
+    let ks = keystore("two-threads");
+    let dp = DomainParticipantBuilder::new(domain(5))
+        .builtin_security(
+            DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                ks.join("enclaves/silo_dem"),
+                String::new(),
+            ),
+        )
+        .build()
+        .expect("secured DomainParticipant");
+    let qos = QosPolicyBuilder::new().build();
+    const TYPE: &str = "std_msgs::msg::dds_::String_";
+    const ENDPOINT_PAIRS: usize = 40;
+    let endpoints_done = Arc::new(AtomicBool::new(false));
+    let (done_tx, done_rx) = mpsc::channel::<(&str, usize)>();
+
+    // Thread "topics", until the endpoints are made: create_topic takes the participant lock,
+    // then the plugins lock. Re-creating a name only updates its topic cache.
+    let (p, q, stop, tx) = (
+        dp.clone(),
+        qos.clone(),
+        endpoints_done.clone(),
+        done_tx.clone(),
+    );
+    std::thread::spawn(move || {
+        let mut n = 0;
+        while !stop.load(Ordering::Relaxed) {
+            let name = format!("rt/two_threads_{}", n % 16);
+            p.create_topic(name, TYPE.into(), &q, TopicKind::NoKey)
+                .expect("create_topic");
+            n += 1;
+        }
+        let _ = tx.send(("topics", n));
+    });
+
+    // Thread "endpoints": creating a reader or writer took the plugins lock and then (before
+    // change 6) the participant lock.
+    let (p, q, stop, tx) = (dp.clone(), qos.clone(), endpoints_done, done_tx);
+    std::thread::spawn(move || {
+        // Stops the topics thread even if this one panics.
+        struct SetOnDrop(Arc<AtomicBool>);
+        impl Drop for SetOnDrop {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Relaxed);
+            }
+        }
+        let _stop = SetOnDrop(stop);
+        let subscriber = p.create_subscriber(&q).expect("create_subscriber");
+        let publisher = p.create_publisher(&q).expect("create_publisher");
+        let mut kept = Vec::new();
+        for i in 0..ENDPOINT_PAIRS {
+            let topic = p
+                .create_topic(
+                    format!("rt/two_threads_data_{i}"),
+                    TYPE.into(),
+                    &q,
+                    TopicKind::NoKey,
+                )
+                .expect("create_topic");
+            let reader = subscriber
+                .create_datareader_no_key_cdr::<String>(&topic, None)
+                .expect("create_datareader");
+            let writer = publisher
+                .create_datawriter_no_key_cdr::<String>(&topic, None)
+                .expect("create_datawriter");
+            kept.push((reader, writer));
+        }
+        let _ = tx.send(("endpoints", kept.len()));
+    });
+
+    let bound = Duration::from_secs(180);
+    let end = Instant::now() + bound;
+    let mut finished = Vec::new();
+    while finished.len() < 2 {
+        let left = end.saturating_duration_since(Instant::now());
+        match done_rx.recv_timeout(left) {
+            Ok(done) => finished.push(done),
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                panic!("a thread failed (its panic is above); finished: {finished:?}")
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => panic!(
+                "endpoint creation on one secured participant hung: after {bound:?} only {finished:?} \
+                 of the threads \"topics\" and \"endpoints\" finished (a RustDDS \
+                 deadlock; the lock-order one is vendor/rustdds/PATCHED.md change 6)"
+            ),
+        }
+    }
+    let count = |name: &str| finished.iter().find(|f| f.0 == name).map(|f| f.1);
+    assert_eq!(count("endpoints"), Some(ENDPOINT_PAIRS), "{finished:?}");
+    // The topics thread runs until the endpoints are made: the two overlapped.
+    assert!(count("topics").unwrap_or(0) > 0, "{finished:?}");
+}
