@@ -560,39 +560,31 @@ impl Run {
             )?;
         }
         let field = self.velocity_field();
-        let (u, w) = field.mean_velocity();
-        png(
-            "velocity_field.png",
-            output::velocity_field_png(
-                &dir.join("velocity_field.png"),
-                &format!("mean velocity over {} samples", field.samples),
+        let velocity_png = |name: &str, title: &str, u: &[Real], w: &[Real]| {
+            let grid = (field.nx, field.nz);
+            let path = dir.join(name);
+            let drawn = output::velocity_field_png(
+                &path,
+                title,
                 layout,
                 insert,
-                (field.nx, field.nz),
+                grid,
                 field.origin,
                 field.cell,
-                &u,
-                &w,
-            ),
-        )?;
+                u,
+                w,
+            );
+            png(name, drawn)
+        };
+        let (u, w) = field.mean_velocity();
+        let title = format!("mean velocity over {} samples", field.samples);
+        velocity_png("velocity_field.png", &title, &u, &w)?;
         if let Some((u, w)) = field.azimuthal_mirrored() {
-            png(
-                "velocity_field_azimuthal.png",
-                output::velocity_field_png(
-                    &dir.join("velocity_field_azimuthal.png"),
-                    &format!(
-                        "azimuthal mean velocity (rho, z), mirrored, over {} samples",
-                        field.samples
-                    ),
-                    layout,
-                    insert,
-                    (field.nx, field.nz),
-                    field.origin,
-                    field.cell,
-                    &u,
-                    &w,
-                ),
-            )?;
+            let title = format!(
+                "azimuthal mean velocity (rho, z), mirrored, over {} samples",
+                field.samples
+            );
+            velocity_png("velocity_field_azimuthal.png", &title, &u, &w)?;
         }
         let times: Vec<Real> = self.rows.iter().map(|r| r.time_s).collect();
         let segments = self.rows.first().map_or(0, |r| r.left_pressure_pa.len());
