@@ -6,7 +6,7 @@ pub mod batch_means;
 use serde::Serialize;
 
 use crate::config::SiloGeometry;
-use crate::math::Real;
+use crate::math::{Real, Vector3};
 use crate::scenario::silo::Silo;
 use crate::snapshot::{DischargeSnapshot, InsertSnapshot, WallPressureSnapshot};
 use crate::walls::WallGeometry;
@@ -300,15 +300,21 @@ impl VelocityField {
             }
             let ix = ((x - self.origin.0) / self.cell).floor();
             let iz = ((z - self.origin.1) / self.cell).floor();
-            if ix < 0.0 || iz < 0.0 || ix as usize >= self.nx || iz as usize >= self.nz {
-                continue;
-            }
-            let k = iz as usize * self.nx + ix as usize;
-            self.sum_u[k] += p.velocity[i].x;
-            self.sum_w[k] += p.velocity[i].z;
-            self.visits[k] += 1;
+            self.add_to_cell(ix, iz, &p.velocity[i]);
         }
         self.close_sample(outlet_sum, outlet_count);
+    }
+
+    /// Adds a particle's (u, w) to the mid-plane cell of floored grid coordinates (ix, iz),
+    /// when that cell is on the grid.
+    fn add_to_cell(&mut self, ix: Real, iz: Real, velocity: &Vector3) {
+        if ix < 0.0 || iz < 0.0 || ix as usize >= self.nx || iz as usize >= self.nz {
+            return;
+        }
+        let k = iz as usize * self.nx + ix as usize;
+        self.sum_u[k] += velocity.x;
+        self.sum_w[k] += velocity.z;
+        self.visits[k] += 1;
     }
 
     /// A sample is taken: the mean outlet speed of its `outlet_count` particles (summed to
@@ -328,9 +334,9 @@ impl VelocityField {
         let outlet_half = 0.5 * silo.layout.outlet_width;
         let outlet_band = silo.config.max_diameter_m();
         let (mut outlet_sum, mut outlet_count) = (0.0, 0u64);
-        let Some(azimuthal) = self.azimuthal.as_mut() else {
+        if self.azimuthal.is_none() {
             return;
-        };
+        }
         for i in 0..p.len() {
             if !p.is_active(i) {
                 continue;
@@ -348,6 +354,10 @@ impl VelocityField {
             if iz as usize >= self.nz {
                 continue;
             }
+            // Borrowed per particle, so that the mid-plane cell below can take `self`.
+            let Some(azimuthal) = self.azimuthal.as_mut() else {
+                continue;
+            };
             let ir = (rho / azimuthal.cell).floor() as usize;
             if ir < azimuthal.nrho {
                 let k = iz as usize * azimuthal.nrho + ir;
@@ -364,13 +374,7 @@ impl VelocityField {
                 continue;
             }
             let ix = ((x - self.origin.0) / self.cell).floor();
-            if ix < 0.0 || ix as usize >= self.nx {
-                continue;
-            }
-            let k = iz as usize * self.nx + ix as usize;
-            self.sum_u[k] += p.velocity[i].x;
-            self.sum_w[k] += p.velocity[i].z;
-            self.visits[k] += 1;
+            self.add_to_cell(ix, iz, &p.velocity[i]);
         }
         self.close_sample(outlet_sum, outlet_count);
     }
