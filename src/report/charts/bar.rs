@@ -108,20 +108,9 @@ impl BarChart {
             y_max,
         };
 
-        let labels = Labels {
-            title: &self.title,
-            x: &self.x_label,
-            y: &self.y_label,
-        };
-        let axes = Axes {
-            x_ticks: None,
-            y_ticks: &y_ticks,
-            x_grid: false,
-            y_grid: true,
-            labels: &labels,
-        };
-        let mut canvas = Canvas::new(self.width, self.height, Rgb::WHITE);
-        draw_axes(&mut canvas, &area, &axes, |chart| {
+        let labels = Labels::new(&self.title, &self.x_label, &self.y_label);
+        let size = (self.width, self.height);
+        let mut canvas = canvas_with_axes(size, &area, None, &y_ticks, &labels, |chart| {
             self.draw_bars(chart, &area)
         });
         let label_style = if vertical {

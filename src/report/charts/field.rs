@@ -56,11 +56,7 @@ impl WorldFrame {
     }
 
     fn labels(&self) -> Labels<'_> {
-        Labels {
-            title: &self.title,
-            x: &self.x_label,
-            y: &self.z_label,
-        }
+        Labels::new(&self.title, &self.x_label, &self.z_label)
     }
 
     /// Tick marks, tick labels and axis labels around `area`, drawn by plotters (no grid: the

@@ -141,20 +141,10 @@ impl LineChart {
             y_max,
         };
 
-        let labels = Labels {
-            title: &self.title,
-            x: &self.x_label,
-            y: &self.y_label,
-        };
-        let axes = Axes {
-            x_ticks: Some(&x_ticks),
-            y_ticks: &y_ticks,
-            x_grid: true,
-            y_grid: true,
-            labels: &labels,
-        };
-        let mut canvas = Canvas::new(self.width, self.height, Rgb::WHITE);
-        draw_axes(&mut canvas, &area, &axes, |_| Ok(()));
+        let labels = Labels::new(&self.title, &self.x_label, &self.y_label);
+        let size = (self.width, self.height);
+        let mut canvas =
+            canvas_with_axes(size, &area, Some(&x_ticks), &y_ticks, &labels, |_| Ok(()));
         self.draw_data(&mut canvas, &area);
         finish_with_legend(canvas, area, &labels, &entries)
     }

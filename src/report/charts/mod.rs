@@ -300,6 +300,12 @@ struct Labels<'a> {
     y: &'a str,
 }
 
+impl<'a> Labels<'a> {
+    fn new(title: &'a str, x: &'a str, y: &'a str) -> Self {
+        Labels { title, x, y }
+    }
+}
+
 fn top_margin(title: &str) -> f64 {
     if title.is_empty() {
         // Room for the top y tick label, which is centred on the frame.
@@ -344,6 +350,28 @@ struct Axes<'a> {
     x_grid: bool,
     y_grid: bool,
     labels: &'a Labels<'a>,
+}
+
+/// The white canvas of a bar or line chart with its axes drawn around `area`: y grid lines
+/// always, x ticks and grid lines when `x_ticks` is given; `data` draws inside the frame.
+fn canvas_with_axes(
+    size: (u32, u32),
+    area: &PlotArea,
+    x_ticks: Option<&Ticks>,
+    y_ticks: &Ticks,
+    labels: &Labels,
+    data: impl FnOnce(&mut Chart) -> DrawResult,
+) -> Canvas {
+    let axes = Axes {
+        x_ticks,
+        y_ticks,
+        x_grid: x_ticks.is_some(),
+        y_grid: true,
+        labels,
+    };
+    let mut canvas = Canvas::new(size.0, size.1, Rgb::WHITE);
+    draw_axes(&mut canvas, area, &axes, data);
+    canvas
 }
 
 fn tick_label(ticks: &Ticks, value: f64) -> String {
