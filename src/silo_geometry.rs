@@ -96,6 +96,14 @@ impl InsertShape {
     }
 }
 
+/// The refusal of an infeasible `key`, and why.
+fn infeasible(key: &str, reason: String) -> Result<(), ConfigError> {
+    Err(ConfigError::Infeasible {
+        key: key.into(),
+        reason,
+    })
+}
+
 /// Refuses a silo that cannot be built and an insert (when there is one) that would touch a
 /// wall, stick out of the silo or close the outlet; `diameter` is the largest particle's.
 pub fn check_silo(
@@ -107,28 +115,25 @@ pub fn check_silo(
     // (width = bin diameter, outlet width = outlet diameter) and the same insert profile,
     // with the side clearance measured in ρ.
     if layout.outlet_width >= layout.width {
-        return Err(ConfigError::Infeasible {
-            key: "silo.outlet_width_m".into(),
-            reason: format!(
+        return infeasible(
+            "silo.outlet_width_m",
+            format!(
                 "outlet {} m must be narrower than the silo ({} m)",
                 layout.outlet_width, layout.width
             ),
-        });
+        );
     }
     if layout.hopper_height >= layout.height {
-        return Err(ConfigError::Infeasible {
-            key: "silo.hopper_angle_deg".into(),
-            reason: format!(
+        return infeasible(
+            "silo.hopper_angle_deg",
+            format!(
                 "the hopper would be {:.3} m tall, taller than the silo ({} m)",
                 layout.hopper_height, layout.height
             ),
-        });
+        );
     }
     if layout.outlet_width < 3.0 * diameter {
-        return Err(ConfigError::Infeasible {
-            key: "silo.outlet_width_m".into(),
-            reason: format!("outlet {} m is narrower than 3 particle diameters ({:.4} m): it would clog at once", layout.outlet_width, 3.0 * diameter),
-        });
+        return infeasible("silo.outlet_width_m", format!("outlet {} m is narrower than 3 particle diameters ({:.4} m): it would clog at once", layout.outlet_width, 3.0 * diameter));
     }
     if let Some(insert) = insert {
         check_insert(layout, insert, diameter)?;
@@ -148,55 +153,45 @@ pub fn check_insert(
     let vertices = shape.vertices();
     for v in &vertices {
         if v[1] < 0.0 {
-            return Err(ConfigError::Infeasible {
-                key: "insert.height_above_orifice_m".into(),
-                reason: format!(
+            return infeasible(
+                "insert.height_above_orifice_m",
+                format!(
                     "the insert would reach below the orifice (vertex at {})",
                     describe(v)
                 ),
-            });
+            );
         }
         if v[1] > layout.height {
-            return Err(ConfigError::Infeasible {
-                key: "insert.height_above_orifice_m".into(),
-                reason: format!(
+            return infeasible(
+                "insert.height_above_orifice_m",
+                format!(
                     "the insert would stick out of the top of the silo (vertex at {})",
                     describe(v)
                 ),
-            });
+            );
         }
     }
     // The clearance depends on angle, radius and height together: name all three.
-    let key =
-        "insert.vertex_angle_deg/insert.base_radius_m/insert.height_above_orifice_m".to_string();
+    let key = "insert.vertex_angle_deg/insert.base_radius_m/insert.height_above_orifice_m";
     for v in &vertices {
         let clearance = layout.side_clearance(v[0], v[1]);
         if clearance < diameter {
-            return Err(ConfigError::Infeasible {
-                key,
-                reason: format!(
+            return infeasible(key, format!(
                     "the insert would touch a wall: vertex {} is {:.4} m from it, less than one particle diameter ({diameter:.4} m)",
                     describe(v),
                     clearance
-                ),
-            });
+                ));
         }
         if clearance < passage {
-            return Err(ConfigError::Infeasible {
-                key,
-                reason: format!(
+            return infeasible(key, format!(
                     "the insert would close the outlet: the passage at vertex {} is {:.4} m, less than 3 particle diameters ({passage:.4} m)",
                     describe(v),
                     clearance
-                ),
-            });
+                ));
         }
         let to_edge = ((v[0].abs() - 0.5 * layout.outlet_width).powi(2) + v[1].powi(2)).sqrt();
         if to_edge < passage && v[0].abs() <= 0.5 * layout.outlet_width + passage {
-            return Err(ConfigError::Infeasible {
-                key,
-                reason: format!("the insert would close the outlet: vertex {} is {to_edge:.4} m from the outlet edge, less than 3 particle diameters", describe(v)),
-            });
+            return infeasible(key, format!("the insert would close the outlet: vertex {} is {to_edge:.4} m from the outlet edge, less than 3 particle diameters", describe(v)));
         }
     }
     Ok(())
