@@ -28,7 +28,8 @@ pub enum SimulateError {
     },
 }
 
-fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimulateError + '_ {
+/// The error of an output file `path` that could not be written.
+pub(crate) fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimulateError + '_ {
     move |source| SimulateError::Output {
         path: path.display().to_string(),
         source,

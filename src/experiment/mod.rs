@@ -19,8 +19,7 @@ use thiserror::Error;
 use crate::config::ParameterValue;
 use crate::error::ConfigError;
 use crate::math::Real;
-use crate::scenario::silo::SiloError;
-use crate::simulate::{Progress, Run};
+use crate::simulate::{Progress, Run, SimulateError};
 use crate::snapshot::Telemetry;
 
 pub use measure::StepResult;
@@ -31,17 +30,11 @@ pub enum ExperimentError {
     /// A plan refused before anything runs: `what` names the step and the key.
     #[error("{what}: {reason}")]
     Plan { what: String, reason: String },
-    #[error(transparent)]
-    Silo(#[from] SiloError),
     #[error("step {index}: {source}")]
     Set { index: usize, source: ConfigError },
+    /// The run itself (the silo, its output paths and files) failed, as in `simulate`.
     #[error(transparent)]
-    OutputPath(#[from] crate::output_path::OutputPathError),
-    #[error("cannot write {path}: {source}")]
-    Output {
-        path: String,
-        source: std::io::Error,
-    },
+    Simulate(#[from] SimulateError),
 }
 
 #[derive(Clone, Debug, Default)]
@@ -87,11 +80,11 @@ pub fn run_experiment(
     mut on_change: impl FnMut(&Run, &[(String, ParameterValue)]) + Send,
 ) -> Result<Experiment, ExperimentError> {
     if let Some(dir) = &options.out_dir {
-        crate::output_path::check_dir(dir)?;
+        crate::output_path::check_dir(dir).map_err(SimulateError::from)?;
     }
     let clock = Instant::now();
     let mut progress = Progress::new(options.progress);
-    let mut run = Run::start_showing(&plan.config, &mut progress)?;
+    let mut run = Run::start_showing(&plan.config, &mut progress).map_err(SimulateError::from)?;
     if let Some(dir) = &options.out_dir {
         run.silo.world.settings.failure_checkpoint_dir = Some(dir.clone());
     }
@@ -138,7 +131,7 @@ pub fn run_experiment(
                     log::info!("stopped at t = {now:.3} s, in step {index}");
                     return Ok((results, true));
                 }
-                let telemetry = run.step()?;
+                let telemetry = run.step().map_err(SimulateError::from)?;
                 if let Some(telemetry) = telemetry {
                     on_telemetry(&telemetry, &run);
                     if let (Some(w), Some(row)) = (window.as_mut(), run.rows.last()) {

@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::math::Real;
 use crate::report::{color, LineChart, Rgb};
-use crate::simulate::{Row, SimulateError};
+use crate::simulate::{output_error, Row};
 
 use super::{Experiment, ExperimentError, StepResult};
 
@@ -25,13 +25,6 @@ struct ExperimentJson<'a> {
     fill_wall_seconds: Real,
     threads: usize,
     config: &'a Config,
-}
-
-fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> ExperimentError + '_ {
-    move |source| ExperimentError::Output {
-        path: path.display().to_string(),
-        source,
-    }
 }
 
 /// Writes every output into `dir`.
@@ -48,14 +41,7 @@ pub fn write_outputs(dir: &Path, experiment: &Experiment) -> Result<(), Experime
         config: &run.silo.config,
     };
     write_records(dir, &json, &experiment.steps, &run.rows)?;
-    run.write_csv(&dir.join("timeseries.csv"))
-        .map_err(|e| match e {
-            SimulateError::Output { path, source } => ExperimentError::Output { path, source },
-            other => ExperimentError::Output {
-                path: dir.join("timeseries.csv").display().to_string(),
-                source: std::io::Error::other(other.to_string()),
-            },
-        })?;
+    run.write_csv(&dir.join("timeseries.csv"))?;
     Ok(())
 }
 
