@@ -171,6 +171,25 @@ impl Pipeline {
     }
 }
 
+/// What the force stages borrow of a [`World`] at once ([`World::force_parts`]).
+struct ForceParts<'a> {
+    stage: ForceStage<'a>,
+    particles: &'a mut ParticleSet,
+    contacts: &'a mut ContactSet,
+    deferred: &'a mut Vec<DeferredHalf<Space3>>,
+    planar_deferred: &'a mut Vec<DeferredHalf<Planar>>,
+    health: &'a mut Vec<Real>,
+    wall_tally: &'a mut BlockTally,
+    #[cfg(feature = "parallel")]
+    team: &'a mut TeamScratch,
+    /// The worker pool's threads: the team's members.
+    #[cfg(feature = "parallel")]
+    threads: usize,
+    /// The largest overlap allowed, as a fraction of the radius.
+    limit: Real,
+    planar: bool,
+}
+
 /// Sets up a world: particles, walls, materials, settings; checks them on `build`.
 #[derive(Default)]
 pub struct WorldBuilder {
@@ -405,6 +424,48 @@ impl World {
     /// stage finishes the particles itself). `lap` times each stage. Returns whether some
     /// particle is unhealthy.
     fn force_stages(&mut self, mut lap: impl FnMut(Stage)) -> bool {
+        let f = self.force_parts();
+        let unhealthy = if f.planar {
+            let finished = f.stage.pairs::<Planar>(
+                f.particles,
+                f.contacts,
+                f.planar_deferred,
+                f.health,
+                f.wall_tally,
+                f.limit,
+            );
+            lap(Stage::PairForces);
+            finished.unwrap_or_else(|| {
+                f.stage.particles::<Planar>(
+                    f.particles,
+                    f.contacts,
+                    f.planar_deferred,
+                    f.health,
+                    f.limit,
+                )
+            })
+        } else {
+            let finished = f.stage.pairs::<Space3>(
+                f.particles,
+                f.contacts,
+                f.deferred,
+                f.health,
+                f.wall_tally,
+                f.limit,
+            );
+            lap(Stage::PairForces);
+            finished.unwrap_or_else(|| {
+                f.stage
+                    .particles::<Space3>(f.particles, f.contacts, f.deferred, f.health, f.limit)
+            })
+        };
+        lap(Stage::ParticleForces);
+        unhealthy
+    }
+
+    /// The world split for the force stages: the stage (walls, materials, settings) beside
+    /// the particles, the contacts and the pipeline's scratch, all borrowed at once.
+    fn force_parts(&mut self) -> ForceParts<'_> {
         let World {
             particles,
             walls,
@@ -415,37 +476,32 @@ impl World {
             ..
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
+        #[cfg(feature = "parallel")]
+        let threads = pipeline.pool.threads();
         let Pipeline {
             deferred,
             planar_deferred,
             health,
             wall_tally,
+            #[cfg(feature = "parallel")]
+            team,
             ..
         } = pipeline;
-        let limit = settings.max_overlap_fraction;
-        let unhealthy = if settings.planar {
-            let finished = stage.pairs::<Planar>(
-                particles,
-                contacts,
-                planar_deferred,
-                health,
-                wall_tally,
-                limit,
-            );
-            lap(Stage::PairForces);
-            finished.unwrap_or_else(|| {
-                stage.particles::<Planar>(particles, contacts, planar_deferred, health, limit)
-            })
-        } else {
-            let finished =
-                stage.pairs::<Space3>(particles, contacts, deferred, health, wall_tally, limit);
-            lap(Stage::PairForces);
-            finished.unwrap_or_else(|| {
-                stage.particles::<Space3>(particles, contacts, deferred, health, limit)
-            })
-        };
-        lap(Stage::ParticleForces);
-        unhealthy
+        ForceParts {
+            stage,
+            particles,
+            contacts,
+            deferred,
+            planar_deferred,
+            health,
+            wall_tally,
+            #[cfg(feature = "parallel")]
+            team,
+            #[cfg(feature = "parallel")]
+            threads,
+            limit: settings.max_overlap_fraction,
+            planar: settings.planar,
+        }
     }
 
     /// Per-segment wall forces: the force blocks' sums (made in the pair stage), added in block

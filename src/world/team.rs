@@ -24,7 +24,7 @@ use super::pair_stage::{
 #[cfg(feature = "parallel")]
 use super::particle_stage::{finalize_particles, FinalizeInputs, ParticleRange};
 #[cfg(feature = "parallel")]
-use super::{Pipeline, Stage, StageClock, World};
+use super::{Stage, StageClock, World};
 
 #[cfg(feature = "parallel")]
 impl ForceStage<'_> {
@@ -411,43 +411,32 @@ impl World {
     /// first member.
     #[cfg(feature = "parallel")]
     pub(super) fn team_stages(&mut self, limit_sq: Real, clock: &mut StageClock) -> TeamOutcome {
-        let World {
-            particles,
-            walls,
-            contacts,
-            materials,
-            settings,
-            pipeline,
-            ..
-        } = self;
-        let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        let members = pipeline.pool.threads();
-        let Pipeline {
-            deferred,
-            planar_deferred,
-            health,
-            wall_tally,
-            team,
-            ..
-        } = pipeline;
-        let limit = settings.max_overlap_fraction;
+        let f = self.force_parts();
         let ends: [std::sync::OnceLock<Instant>; 2] = Default::default();
-        let outcome = if settings.planar {
-            stage.team::<Planar>(
-                members,
-                particles,
-                contacts,
-                planar_deferred,
-                health,
-                wall_tally,
-                team,
-                limit,
+        let outcome = if f.planar {
+            f.stage.team::<Planar>(
+                f.threads,
+                f.particles,
+                f.contacts,
+                f.planar_deferred,
+                f.health,
+                f.wall_tally,
+                f.team,
+                f.limit,
                 limit_sq,
                 &ends,
             )
         } else {
-            stage.team::<Space3>(
-                members, particles, contacts, deferred, health, wall_tally, team, limit, limit_sq,
+            f.stage.team::<Space3>(
+                f.threads,
+                f.particles,
+                f.contacts,
+                f.deferred,
+                f.health,
+                f.wall_tally,
+                f.team,
+                f.limit,
+                limit_sq,
                 &ends,
             )
         };
