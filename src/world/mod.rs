@@ -476,29 +476,18 @@ impl World {
             ..
         } = self;
         let stage = ForceStage::new(walls, materials, settings, &pipeline.pool, particles.len());
-        #[cfg(feature = "parallel")]
-        let threads = pipeline.pool.threads();
-        let Pipeline {
-            deferred,
-            planar_deferred,
-            health,
-            wall_tally,
-            #[cfg(feature = "parallel")]
-            team,
-            ..
-        } = pipeline;
         ForceParts {
             stage,
             particles,
             contacts,
-            deferred,
-            planar_deferred,
-            health,
-            wall_tally,
+            deferred: &mut pipeline.deferred,
+            planar_deferred: &mut pipeline.planar_deferred,
+            health: &mut pipeline.health,
+            wall_tally: &mut pipeline.wall_tally,
             #[cfg(feature = "parallel")]
-            team,
+            team: &mut pipeline.team,
             #[cfg(feature = "parallel")]
-            threads,
+            threads: pipeline.pool.threads(),
             limit: settings.max_overlap_fraction,
             planar: settings.planar,
         }
