@@ -1,12 +1,62 @@
 //! The initial fill: particles on a jittered lattice (triangular in the slab, face-centred
 //! cubic in the cylinder), and the cache of settled fills.
 
+use super::geometry::insert_profile;
 use super::{next_random, solver_setup, InsertShape, Silo, SiloError, SiloLayout};
 use crate::config::Config;
 use crate::error::ConfigError;
 use crate::math::{vec3, Real, Vector3};
 use crate::particles::{ParticleSet, ParticleSpec};
-use crate::walls::{ConvexProfile, ProfileSweep};
+use crate::walls::ProfileSweep;
+
+/// What both lattice fills start from: the sizes, the jitter and the random stream.
+struct LatticeStart {
+    count: usize,
+    diameters: Vec<Real>,
+    largest: Real,
+    jitter: Real,
+    density: Real,
+    rng: u64,
+}
+
+impl LatticeStart {
+    fn new(config: &Config) -> Self {
+        let diameters = config.scaled_diameters_m();
+        let largest = diameters.iter().cloned().fold(0.0, Real::max);
+        Self {
+            count: config.particles.count as usize,
+            jitter: 0.02 * largest,
+            largest,
+            diameters,
+            density: config.particles.density_kg_m3,
+            rng: config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111,
+        }
+    }
+
+    /// The refusal when the silo is full below its top after `placed` sites.
+    fn does_not_fit(&self, layout: &SiloLayout, placed: usize) -> SiloError {
+        ConfigError::Infeasible {
+            key: "particles.count".into(),
+            reason: format!(
+                "{} particles do not fit below the silo top ({} m): only {placed} placed",
+                self.count, layout.height
+            ),
+        }
+        .into()
+    }
+
+    /// Site k's particle: the diameters in turn (shuffled afterwards).
+    fn particle(&self, k: usize, position: Vector3, velocity: Vector3) -> ParticleSpec {
+        ParticleSpec {
+            position,
+            velocity,
+            radius: 0.5 * self.diameters[k % self.diameters.len()],
+            density: self.density,
+            material: 0,
+            layer: 0,
+        }
+    }
+}
 
 impl Silo {
     /// Face-centred cubic lattice (square layers of spacing s, every other layer shifted by
@@ -19,33 +69,20 @@ impl Silo {
         layout: &SiloLayout,
         insert: Option<InsertShape>,
     ) -> Result<ParticleSet, SiloError> {
-        let count = config.particles.count as usize;
-        let diameters: Vec<Real> = config.scaled_diameters_m();
-        let largest = diameters.iter().cloned().fold(0.0, Real::max);
-        let jitter = 0.02 * largest;
+        let mut start = LatticeStart::new(config);
+        let (count, largest, jitter) = (start.count, start.largest, start.jitter);
         // Each site moves by up to √3·jitter (x, y and z independently).
         let spacing = largest * 1.01 + 2.0 * 3f64.sqrt() * jitter;
         let layer_height = spacing / std::f64::consts::SQRT_2;
         let room = 0.5 * largest + 3f64.sqrt() * jitter;
-        let mut rng = config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111;
-        let insert_profile = insert.map(|s| {
-            ConvexProfile::new(Vector3::zeros(), ProfileSweep::Revolved, s.vertices(), 0.0)
-        });
+        let insert_profile = insert.map(|s| insert_profile(&s, ProfileSweep::Revolved, 0.0));
         let half = 0.5 * layout.width;
         let mut sites = Vec::with_capacity(count);
         let mut layer = 0usize;
         while sites.len() < count {
             let z = room + layer as Real * layer_height;
             if z + room > layout.height {
-                return Err(ConfigError::Infeasible {
-                    key: "particles.count".into(),
-                    reason: format!(
-                        "{count} particles do not fit below the silo top ({} m): only {} placed",
-                        layout.height,
-                        sites.len()
-                    ),
-                }
-                .into());
+                return Err(start.does_not_fit(layout, sites.len()));
             }
             let offset = if layer.is_multiple_of(2) {
                 0.0
@@ -93,23 +130,17 @@ impl Silo {
         sites.sort_by_key(|site| morton_key(site.3));
         let mut particles = ParticleSet::new();
         for (k, (x, y, z, _)) in sites.into_iter().enumerate() {
-            let mut jit = || (next_random(&mut rng) - 0.5) * 2.0 * jitter;
+            let rng = &mut start.rng;
+            let mut jit = || (next_random(rng) - 0.5) * 2.0 * jitter;
             let (dx, dy, dz) = (jit(), jit(), jit());
             let velocity = vec3(
-                next_random(&mut rng) - 0.5,
-                next_random(&mut rng) - 0.5,
-                next_random(&mut rng) - 0.5,
+                next_random(rng) - 0.5,
+                next_random(rng) - 0.5,
+                next_random(rng) - 0.5,
             ) * 0.05;
-            particles.add(ParticleSpec {
-                position: vec3(x + dx, y + dy, z + dz),
-                velocity,
-                radius: 0.5 * diameters[k % diameters.len()],
-                density: config.particles.density_kg_m3,
-                material: 0,
-                layer: 0,
-            });
+            particles.add(start.particle(k, vec3(x + dx, y + dy, z + dz), velocity));
         }
-        Self::shuffle_sizes(&mut particles, &mut rng);
+        Self::shuffle_sizes(&mut particles, &mut start.rng);
         Ok(particles)
     }
 
@@ -133,31 +164,18 @@ impl Silo {
         layout: &SiloLayout,
         insert: Option<InsertShape>,
     ) -> Result<ParticleSet, SiloError> {
-        let count = config.particles.count as usize;
-        let diameters: Vec<Real> = config.scaled_diameters_m();
-        let largest = diameters.iter().cloned().fold(0.0, Real::max);
-        let jitter = 0.02 * largest;
+        let mut start = LatticeStart::new(config);
+        let (count, largest, jitter) = (start.count, start.largest, start.jitter);
         // Each site moves by up to √2·jitter (x and z independently): keep that much room.
         let spacing = largest * 1.01 + 2.0 * std::f64::consts::SQRT_2 * jitter;
         let row_height = spacing * 3f64.sqrt() / 2.0;
-        let mut rng = config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xF111;
-        let insert_profile = insert.map(|s| {
-            ConvexProfile::new(Vector3::zeros(), ProfileSweep::Extruded, s.vertices(), 1.0)
-        });
+        let insert_profile = insert.map(|s| insert_profile(&s, ProfileSweep::Extruded, 1.0));
         let mut sites = Vec::with_capacity(count);
         let mut row = 0usize;
         while sites.len() < count {
             let z = 0.5 * largest + jitter + row as Real * row_height;
             if z + 0.5 * largest > layout.height {
-                return Err(ConfigError::Infeasible {
-                    key: "particles.count".into(),
-                    reason: format!(
-                        "{count} particles do not fit below the silo top ({} m): only {} placed",
-                        layout.height,
-                        sites.len()
-                    ),
-                }
-                .into());
+                return Err(start.does_not_fit(layout, sites.len()));
             }
             // One global lattice (columns fixed across rows) keeps every site `spacing` apart.
             let half = 0.5 * layout.width;
@@ -182,45 +200,16 @@ impl Silo {
         }
         let mut particles = ParticleSet::new();
         for (k, (x, z)) in sites.into_iter().enumerate() {
-            let diameter = diameters[k % diameters.len()];
-            let _ = next_random(&mut rng);
-            let dx = (next_random(&mut rng) - 0.5) * 2.0 * jitter;
-            let dz = (next_random(&mut rng) - 0.5) * 2.0 * jitter;
-            particles.add(ParticleSpec {
-                position: vec3(x + dx, 0.0, z + dz),
-                velocity: vec3(
-                    next_random(&mut rng) - 0.5,
-                    0.0,
-                    next_random(&mut rng) - 0.5,
-                ) * 0.05,
-                radius: 0.5 * diameter,
-                density: config.particles.density_kg_m3,
-                material: 0,
-                layer: 0,
-            });
+            let rng = &mut start.rng;
+            let _ = next_random(rng);
+            let dx = (next_random(rng) - 0.5) * 2.0 * jitter;
+            let dz = (next_random(rng) - 0.5) * 2.0 * jitter;
+            let velocity = vec3(next_random(rng) - 0.5, 0.0, next_random(rng) - 0.5) * 0.05;
+            particles.add(start.particle(k, vec3(x + dx, 0.0, z + dz), velocity));
         }
-        // Shuffle the sizes so that the two diameters mix spatially (k % 2 alternates along rows,
-        // which would order them); swapping radii keeps every site non-overlapping because each
-        // site has room for the largest diameter.
-        for i in (1..particles.len()).rev() {
-            let j = (next_random(&mut rng) * (i + 1) as Real) as usize;
-            let (ri, rj) = (particles.radius[i], particles.radius[j]);
-            let (mi, mj) = (particles.mass[i], particles.mass[j]);
-            let (ii, ij) = (
-                particles.moment_of_inertia[i],
-                particles.moment_of_inertia[j],
-            );
-            particles.radius[i] = rj;
-            particles.radius[j] = ri;
-            particles.mass[i] = mj;
-            particles.mass[j] = mi;
-            particles.inverse_mass[i] = 1.0 / mj;
-            particles.inverse_mass[j] = 1.0 / mi;
-            particles.moment_of_inertia[i] = ij;
-            particles.moment_of_inertia[j] = ii;
-            particles.inverse_inertia[i] = 1.0 / ij;
-            particles.inverse_inertia[j] = 1.0 / ii;
-        }
+        // Shuffled so that the two diameters mix spatially (k % 2 alternates along rows,
+        // which would order them).
+        Self::shuffle_sizes(&mut particles, &mut start.rng);
         Ok(particles)
     }
 

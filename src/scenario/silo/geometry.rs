@@ -41,6 +41,25 @@ fn planar_wall(name: &str, a: (Real, Real), b: (Real, Real), segments: u16, mate
     )
 }
 
+/// The insert's meridian triangle swept into a solid: extruded over `depth` (the slab) or
+/// revolved about the axis (the cone; `depth` unused).
+pub(super) fn insert_profile(
+    shape: &InsertShape,
+    sweep: ProfileSweep,
+    depth: Real,
+) -> ConvexProfile {
+    ConvexProfile::new(Vector3::zeros(), sweep, shape.vertices(), depth)
+}
+
+/// The insert as a wall (material 0, as every silo wall).
+fn insert_wall(shape: &InsertShape, sweep: ProfileSweep, depth: Real) -> Wall {
+    Wall::new(
+        "insert",
+        WallGeometry::Profile(insert_profile(shape, sweep, depth)),
+        0,
+    )
+}
+
 /// The walls a silo needs to find again (both sides name the same wall in the cylinder).
 struct SiloWallIds {
     left_hopper: u16,
@@ -78,15 +97,10 @@ impl Silo {
         // order is flipped when reported (`segment_normal_forces`), so s1 is always the lowest.
         let shape = InsertShape::from_config(config);
         let insert = config.insert.enabled.then(|| {
-            walls.add(Wall::new(
-                "insert",
-                WallGeometry::Profile(ConvexProfile::new(
-                    Vector3::zeros(),
-                    ProfileSweep::Extruded,
-                    shape.vertices(),
-                    layout.slab_depth,
-                )),
-                0,
+            walls.add(insert_wall(
+                &shape,
+                ProfileSweep::Extruded,
+                layout.slab_depth,
             ))
         });
 
@@ -157,18 +171,10 @@ impl Silo {
         let shape = InsertShape::from_config(config);
         // The symmetric (x, z) triangle revolved about z is the cone: for ρ ≥ 0 its closest
         // point always lies on the ρ ≥ 0 half, and the live kinematics move the same vertices.
-        let insert = config.insert.enabled.then(|| {
-            walls.add(Wall::new(
-                "insert",
-                WallGeometry::Profile(ConvexProfile::new(
-                    Vector3::zeros(),
-                    ProfileSweep::Revolved,
-                    shape.vertices(),
-                    0.0,
-                )),
-                0,
-            ))
-        });
+        let insert = config
+            .insert
+            .enabled
+            .then(|| walls.add(insert_wall(&shape, ProfileSweep::Revolved, 0.0)));
         let particles = Self::lattice_fill_3d(config, &layout, insert.map(|_| shape))?;
         let ids = SiloWallIds {
             left_hopper: hopper,
