@@ -190,9 +190,8 @@ pub struct VelocityField {
     pub cell: Real,
     pub nx: usize,
     pub nz: usize,
-    sum_u: Vec<Real>,
-    sum_w: Vec<Real>,
-    visits: Vec<u64>,
+    #[serde(flatten)]
+    sums: CellSums,
     pub samples: u64,
     outlet_speed_sum: Real,
     outlet_speed_samples: u64,
@@ -208,41 +207,59 @@ pub struct AzimuthalField {
     pub cell: Real,
     pub nrho: usize,
     pub nz: usize,
-    sum_u: Vec<Real>,
-    sum_w: Vec<Real>,
-    visits: Vec<u64>,
+    #[serde(flatten)]
+    sums: CellSums,
 }
 
 impl AzimuthalField {
     /// Mean (radial, vertical) velocity per cell, ρ index fastest; NaN where fewer than one
     /// visit per four samples (as the mid-plane field).
     pub fn mean_velocity(&self, samples: u64) -> (Vec<Real>, Vec<Real>) {
-        cell_means(&self.sum_u, &self.sum_w, &self.visits, samples)
+        self.sums.means(samples)
     }
 }
 
-/// The mean (u, w) of each cell from its sums and visits; NaN where a cell was visited in
-/// fewer than one sample in four (too seldom filled to count).
-fn cell_means(
-    sum_u: &[Real],
-    sum_w: &[Real],
-    visits: &[u64],
-    samples: u64,
-) -> (Vec<Real>, Vec<Real>) {
-    let min_visits = (samples / 4).max(1);
-    let mean = |sum: &[Real]| -> Vec<Real> {
-        sum.iter()
-            .zip(visits)
-            .map(|(s, &v)| {
-                if v >= min_visits {
-                    s / v as Real
-                } else {
-                    Real::NAN
-                }
-            })
-            .collect()
-    };
-    (mean(sum_u), mean(sum_w))
+/// Per cell of a grid: the summed (u, w) of the particles seen in it and how many were seen.
+#[derive(Clone, Debug, Serialize)]
+struct CellSums {
+    sum_u: Vec<Real>,
+    sum_w: Vec<Real>,
+    visits: Vec<u64>,
+}
+
+impl CellSums {
+    fn new(cells: usize) -> Self {
+        Self {
+            sum_u: vec![0.0; cells],
+            sum_w: vec![0.0; cells],
+            visits: vec![0; cells],
+        }
+    }
+
+    fn add(&mut self, k: usize, u: Real, w: Real) {
+        self.sum_u[k] += u;
+        self.sum_w[k] += w;
+        self.visits[k] += 1;
+    }
+
+    /// The mean (u, w) of each cell; NaN where a cell was visited in fewer than one sample in
+    /// four (too seldom filled to count).
+    fn means(&self, samples: u64) -> (Vec<Real>, Vec<Real>) {
+        let min_visits = (samples / 4).max(1);
+        let mean = |sum: &[Real]| -> Vec<Real> {
+            sum.iter()
+                .zip(&self.visits)
+                .map(|(s, &v)| {
+                    if v >= min_visits {
+                        s / v as Real
+                    } else {
+                        Real::NAN
+                    }
+                })
+                .collect()
+        };
+        (mean(&self.sum_u), mean(&self.sum_w))
+    }
 }
 
 impl VelocityField {
@@ -256,9 +273,7 @@ impl VelocityField {
                 cell,
                 nrho,
                 nz,
-                sum_u: vec![0.0; nrho * nz],
-                sum_w: vec![0.0; nrho * nz],
-                visits: vec![0; nrho * nz],
+                sums: CellSums::new(nrho * nz),
             }
         });
         Self {
@@ -266,9 +281,7 @@ impl VelocityField {
             cell,
             nx,
             nz,
-            sum_u: vec![0.0; nx * nz],
-            sum_w: vec![0.0; nx * nz],
-            visits: vec![0; nx * nz],
+            sums: CellSums::new(nx * nz),
             samples: 0,
             outlet_speed_sum: 0.0,
             outlet_speed_samples: 0,
@@ -312,9 +325,7 @@ impl VelocityField {
             return;
         }
         let k = iz as usize * self.nx + ix as usize;
-        self.sum_u[k] += velocity.x;
-        self.sum_w[k] += velocity.z;
-        self.visits[k] += 1;
+        self.sums.add(k, velocity.x, velocity.z);
     }
 
     /// A sample is taken: the mean outlet speed of its `outlet_count` particles (summed to
@@ -366,9 +377,7 @@ impl VelocityField {
                 } else {
                     0.0
                 };
-                azimuthal.sum_u[k] += radial;
-                azimuthal.sum_w[k] += p.velocity[i].z;
-                azimuthal.visits[k] += 1;
+                azimuthal.sums.add(k, radial, p.velocity[i].z);
             }
             if y.abs() >= 0.5 * self.cell {
                 continue;
@@ -403,7 +412,7 @@ impl VelocityField {
 
     /// Mean velocity per cell (NaN where no particle was seen often enough to count as filled).
     pub fn mean_velocity(&self) -> (Vec<Real>, Vec<Real>) {
-        cell_means(&self.sum_u, &self.sum_w, &self.visits, self.samples)
+        self.sums.means(self.samples)
     }
 
     pub fn speed(&self) -> Vec<Real> {
