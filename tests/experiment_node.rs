@@ -12,11 +12,9 @@ mod common;
 use std::process::Command;
 use std::time::Duration;
 
-use common::node_process::{domain, Node};
+use common::node_process::{domain, param_client, test_node, Node};
 use common::scratch::scratch;
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions, ServiceMapping};
 use serde_json::Value;
-use silo_dem::ros::param_client::ParamClient;
 
 const BIN: &str = env!("CARGO_BIN_EXE_silo-dem");
 
@@ -88,20 +86,8 @@ fn a_plan_played_on_the_node_sets_its_parameters_and_agrees_with_the_batch_run()
     );
 
     // The node's insert parameters are the plan's last values.
-    let context = Context::with_options(ContextOptions::new().domain_id(d)).unwrap();
-    let mut own = context
-        .new_node(
-            NodeName::new("/", "experiment_node_test").unwrap(),
-            NodeOptions::new().enable_rosout(false),
-        )
-        .unwrap();
-    let client = ParamClient::new(
-        &mut own,
-        "/silo_dem",
-        ServiceMapping::Enhanced,
-        Duration::from_secs(20),
-    )
-    .unwrap();
+    let mut own = test_node(d, "experiment_node_test");
+    let client = param_client(&mut own, "/silo_dem", Duration::from_secs(20));
     assert_eq!(
         client.get_double("insert.height_above_orifice_m").unwrap(),
         0.04

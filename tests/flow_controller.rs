@@ -15,10 +15,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::node_process::{domain, manifest_dir, scratch_dir, Node};
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, ServiceMapping,
-};
+use common::node_process::{domain, manifest_dir, param_client, scratch_dir, test_node, Node};
+use ros2_client::{MessageTypeName, Name};
 use silo_dem::config::ParameterValue;
 use silo_dem::msg::FlowControl;
 use silo_dem::ros::param_client::ParamClient;
@@ -159,13 +157,7 @@ fn closed_loop() {
     );
 
     // The test's own node: the controller's topic, its parameter service, the silo's descriptor.
-    let context = Context::with_options(ContextOptions::new().domain_id(d)).unwrap();
-    let mut own = context
-        .new_node(
-            NodeName::new("/", "flow_controller_test").unwrap(),
-            NodeOptions::new().enable_rosout(false),
-        )
-        .unwrap();
+    let mut own = test_node(d, "flow_controller_test");
     let topic = own
         .create_topic(
             &Name::parse("/flow_controller/flow_control").unwrap(),
@@ -185,15 +177,9 @@ fn closed_loop() {
         }
     });
     let timeout = Duration::from_secs(20);
-    let silo = ParamClient::new(&mut own, "/silo_dem", ServiceMapping::Enhanced, timeout).unwrap();
+    let silo = param_client(&mut own, "/silo_dem", timeout);
     let limits = silo.double_range("insert.height_above_orifice_m").unwrap();
-    let control = ParamClient::new(
-        &mut own,
-        "/flow_controller",
-        ServiceMapping::Enhanced,
-        timeout,
-    )
-    .unwrap();
+    let control = param_client(&mut own, "/flow_controller", timeout);
 
     wait_until(&trace, 0.5, &node);
     let start = stamp(trace.lock().unwrap().first().unwrap());

@@ -8,35 +8,18 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::node_process::{domain, Node};
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions, ServiceMapping};
+use common::node_process::{domain, param_client, test_node, Node};
 use silo_dem::config::ParameterValue;
-use silo_dem::ros::param_client::{ParamClient, ParamClientError};
+use silo_dem::ros::param_client::ParamClientError;
 
 const HEIGHT: &str = "insert.height_above_orifice_m";
-
-fn client_node(domain: u16) -> ros2_client::Node {
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    context
-        .new_node(
-            NodeName::new("/", "param_client_test").unwrap(),
-            NodeOptions::new().enable_rosout(false),
-        )
-        .unwrap()
-}
 
 #[test]
 fn gets_describes_and_sets_parameters_of_the_node() {
     let d = domain(0);
     let _node = Node::start(d, &[], &[]);
-    let mut own = client_node(d);
-    let client = ParamClient::new(
-        &mut own,
-        "/silo_dem",
-        ServiceMapping::Enhanced,
-        Duration::from_secs(20),
-    )
-    .unwrap();
+    let mut own = test_node(d, "param_client_test");
+    let client = param_client(&mut own, "/silo_dem", Duration::from_secs(20));
 
     assert_eq!(client.get_double(HEIGHT).unwrap(), 0.06);
     let range = client.double_range(HEIGHT).unwrap();
@@ -70,13 +53,7 @@ fn gets_describes_and_sets_parameters_of_the_node() {
         Err(ParamClientError::NotSet { .. })
     ));
 
-    let absent = ParamClient::new(
-        &mut own,
-        "/nobody_here",
-        ServiceMapping::Enhanced,
-        Duration::from_millis(1200),
-    )
-    .unwrap();
+    let absent = param_client(&mut own, "/nobody_here", Duration::from_millis(1200));
     let t0 = Instant::now();
     match absent.get_double(HEIGHT) {
         Err(ParamClientError::Timeout { service, .. }) => {

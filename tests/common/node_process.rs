@@ -10,6 +10,35 @@ use std::time::{Duration, Instant};
 
 pub use super::python::python;
 
+/// The test's own ROS node `name` (no rosout) on `domain`, to reach the node under test.
+#[cfg(feature = "ros")]
+pub fn test_node(domain: u16, name: &str) -> ros2_client::Node {
+    use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    context
+        .new_node(
+            NodeName::new("/", name).unwrap(),
+            NodeOptions::new().enable_rosout(false),
+        )
+        .unwrap()
+}
+
+/// A parameter client of the node `target` (e.g. "/silo_dem"), waiting up to `timeout` per call.
+#[cfg(feature = "ros")]
+pub fn param_client(
+    own: &mut ros2_client::Node,
+    target: &str,
+    timeout: Duration,
+) -> silo_dem::ros::param_client::ParamClient {
+    silo_dem::ros::param_client::ParamClient::new(
+        own,
+        target,
+        ros2_client::ServiceMapping::Enhanced,
+        timeout,
+    )
+    .unwrap()
+}
+
 pub fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
