@@ -3,11 +3,11 @@
 
 use super::geometry::insert_profile;
 use super::{next_random, solver_setup, InsertShape, Silo, SiloError, SiloLayout};
-use crate::config::Config;
+use crate::config::{Config, SiloGeometry};
 use crate::error::ConfigError;
 use crate::math::{vec3, Real, Vector3};
 use crate::particles::{ParticleSet, ParticleSpec};
-use crate::walls::ProfileSweep;
+use crate::walls::{ConvexProfile, ProfileSweep};
 
 /// What both lattice fills start from: the sizes, the jitter and the random stream.
 struct LatticeStart {
@@ -59,23 +59,41 @@ impl LatticeStart {
 }
 
 impl Silo {
+    /// The particles on a loose lattice over the free space of the silo (around the insert
+    /// when there is one): triangular in the planar slab, face-centred cubic in the cylinder.
+    pub(super) fn lattice_fill(
+        config: &Config,
+        layout: &SiloLayout,
+        insert: Option<InsertShape>,
+    ) -> Result<ParticleSet, SiloError> {
+        let start = LatticeStart::new(config);
+        match config.silo.geometry {
+            SiloGeometry::Planar => {
+                let insert = insert.map(|s| insert_profile(&s, ProfileSweep::Extruded, 1.0));
+                Self::triangular_fill(start, layout, insert)
+            }
+            SiloGeometry::Cylindrical => {
+                let insert = insert.map(|s| insert_profile(&s, ProfileSweep::Revolved, 0.0));
+                Self::cubic_fill(start, layout, insert)
+            }
+        }
+    }
+
     /// Face-centred cubic lattice (square layers of spacing s, every other layer shifted by
     /// (s/2, s/2), layers s/√2 apart: nearest neighbours exactly s apart) with random jitter,
     /// bottom up, centred on the axis, over the free volume of the cylindrical silo. Sizes
     /// are shuffled as in the planar fill. s leaves room for the largest diameter plus the
     /// jitter, so the fill never overlaps.
-    pub(super) fn lattice_fill_3d(
-        config: &Config,
+    fn cubic_fill(
+        mut start: LatticeStart,
         layout: &SiloLayout,
-        insert: Option<InsertShape>,
+        insert_profile: Option<ConvexProfile>,
     ) -> Result<ParticleSet, SiloError> {
-        let mut start = LatticeStart::new(config);
         let (count, largest, jitter) = (start.count, start.largest, start.jitter);
         // Each site moves by up to √3·jitter (x, y and z independently).
         let spacing = largest * 1.01 + 2.0 * 3f64.sqrt() * jitter;
         let layer_height = spacing / std::f64::consts::SQRT_2;
         let room = 0.5 * largest + 3f64.sqrt() * jitter;
-        let insert_profile = insert.map(|s| insert_profile(&s, ProfileSweep::Revolved, 0.0));
         let half = 0.5 * layout.width;
         let mut sites = Vec::with_capacity(count);
         let mut layer = 0usize;
@@ -159,17 +177,15 @@ impl Silo {
 
     /// Triangular lattice with random jitter over the free area, bottom up; sizes drawn
     /// 50/50 by number (shuffled), so the bed is mixed.
-    pub(super) fn lattice_fill(
-        config: &Config,
+    fn triangular_fill(
+        mut start: LatticeStart,
         layout: &SiloLayout,
-        insert: Option<InsertShape>,
+        insert_profile: Option<ConvexProfile>,
     ) -> Result<ParticleSet, SiloError> {
-        let mut start = LatticeStart::new(config);
         let (count, largest, jitter) = (start.count, start.largest, start.jitter);
         // Each site moves by up to √2·jitter (x and z independently): keep that much room.
         let spacing = largest * 1.01 + 2.0 * std::f64::consts::SQRT_2 * jitter;
         let row_height = spacing * 3f64.sqrt() / 2.0;
-        let insert_profile = insert.map(|s| insert_profile(&s, ProfileSweep::Extruded, 1.0));
         let mut sites = Vec::with_capacity(count);
         let mut row = 0usize;
         while sites.len() < count {

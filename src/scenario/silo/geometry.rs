@@ -175,7 +175,7 @@ impl Silo {
             .insert
             .enabled
             .then(|| walls.add(insert_wall(&shape, ProfileSweep::Revolved, 0.0)));
-        let particles = Self::lattice_fill_3d(config, &layout, insert.map(|_| shape))?;
+        let particles = Self::lattice_fill(config, &layout, insert.map(|_| shape))?;
         let ids = SiloWallIds {
             left_hopper: hopper,
             right_hopper: hopper,
