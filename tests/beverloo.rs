@@ -1,8 +1,10 @@
 //! Beverloo: the steady discharge rate of the planar silo (no insert) follows
 //! W ∝ (D − k d)^1.5 over outlets wide enough not to clog (D/d ≥ 8).
 
+mod common;
+
+use common::beverloo_fit;
 use silo_dem::config::Config;
-use silo_dem::measure;
 use silo_dem::simulate::Run;
 
 /// Steady rate (particles/s, kg/s) through an outlet of width `outlet`, with recirculation.
@@ -21,11 +23,7 @@ fn steady_rate(outlet: f64) -> (f64, f64, f64) {
     let hopper_area = 0.5 * (layout.width + layout.outlet_width) * layout.hopper_height;
     let area = hopper_area + layout.width * (run.silo.fill_top - layout.hopper_height);
     let bulk_density = run.silo.initial_mass / (area * layout.slab_depth);
-    let (warm_up, end) = (0.3, 1.1);
-    while run.silo.discharge_time() < end {
-        run.step().unwrap();
-    }
-    let (rate, mass_rate) = measure::mean_rate(&run.silo, warm_up, end);
+    let (rate, mass_rate) = beverloo_fit::steady_rate(&mut run, 0.3, 1.1);
     (rate, mass_rate, bulk_density)
 }
 
@@ -44,27 +42,14 @@ fn planar_discharge_rate_follows_beverloo() {
         "rate must grow with the outlet: {points:?}"
     );
     // W^(2/3) = a (D − k d): a straight line in D.
-    let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
-    let ys: Vec<f64> = points.iter().map(|p| p.2.powf(2.0 / 3.0)).collect();
-    let n = xs.len() as f64;
-    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-    let slope = xs
-        .iter()
-        .zip(&ys)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum::<f64>()
-        / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
-    let intercept = my - slope * mx;
-    let k = -intercept / slope / d;
+    let fitted: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.2)).collect();
+    let beverloo_fit::BeverlooFit {
+        slope, k, residual, ..
+    } = beverloo_fit::fit(&fitted, 1.5, d);
     // 2D Beverloo per unit depth: W = C ρ_b √g (D − k d)^1.5.
     let depth = 0.0075;
-    let bulk = points.iter().map(|p| p.3).sum::<f64>() / n;
+    let bulk = points.iter().map(|p| p.3).sum::<f64>() / points.len() as f64;
     let c = slope.powf(1.5) / (bulk * 9.81f64.sqrt() * depth);
-    let residual = xs
-        .iter()
-        .zip(&ys)
-        .map(|(x, y)| (y - (slope * x + intercept)).abs() / y)
-        .fold(0.0, f64::max);
     println!(
         "Beverloo fit: k = {k:.2}, C = {c:.3}, worst residual of W^(2/3) {:.2} %",
         100.0 * residual

@@ -1,8 +1,10 @@
 //! 3D Beverloo: the steady discharge rate of the cylindrical silo (no insert) follows
 //! W = C ρ_b √g (D − k d)^2.5 over outlets wide enough not to clog (D/d ≥ 5).
 
+mod common;
+
+use common::beverloo_fit;
 use silo_dem::config::{Config, SiloGeometry};
-use silo_dem::measure;
 use silo_dem::simulate::Run;
 
 const SCALE: f64 = 2.0;
@@ -33,11 +35,7 @@ fn steady_rate(outlet: f64) -> (f64, f64, f64) {
     let volume = std::f64::consts::PI
         * (h / 3.0 * (r * r + r * o + o * o) + r * r * (run.silo.fill_top - h));
     let bulk_density = run.silo.initial_mass / volume;
-    let (warm_up, end) = (0.25, 0.85);
-    while run.silo.discharge_time() < end {
-        run.step().unwrap();
-    }
-    let (rate, mass_rate) = measure::mean_rate(&run.silo, warm_up, end);
+    let (rate, mass_rate) = beverloo_fit::steady_rate(&mut run, 0.25, 0.85);
     (rate, mass_rate, bulk_density)
 }
 
@@ -67,25 +65,12 @@ fn cylindrical_discharge_rate_follows_beverloo() {
         "rate must grow with the outlet: {points:?}"
     );
     // W^(1/2.5) = a (D − k d): a straight line in D.
-    let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
-    let ys: Vec<f64> = points.iter().map(|p| p.2.powf(0.4)).collect();
-    let n = xs.len() as f64;
-    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-    let slope = xs
-        .iter()
-        .zip(&ys)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum::<f64>()
-        / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
-    let intercept = my - slope * mx;
-    let k = -intercept / slope / d;
-    let bulk = points.iter().map(|p| p.3).sum::<f64>() / n;
+    let fitted: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.2)).collect();
+    let beverloo_fit::BeverlooFit {
+        slope, k, residual, ..
+    } = beverloo_fit::fit(&fitted, 2.5, d);
+    let bulk = points.iter().map(|p| p.3).sum::<f64>() / points.len() as f64;
     let c = slope.powf(2.5) / (bulk * 9.81f64.sqrt());
-    let residual = xs
-        .iter()
-        .zip(&ys)
-        .map(|(x, y)| (y - (slope * x + intercept)).abs() / y)
-        .fold(0.0, f64::max);
     println!("3D Beverloo fit: k = {k:.2}, C = {c:.3} (literature C ≈ 0.58, k ≈ 1.5), worst residual of W^0.4 {:.2} %", 100.0 * residual);
     assert!((1.0..=3.0).contains(&k), "k = {k}");
     assert!((0.3..=1.0).contains(&c), "C = {c}");

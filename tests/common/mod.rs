@@ -1,8 +1,9 @@
 //! Helpers shared by the tests: small worlds for the physics tests (here), and one module
 //! each for the built examples, the Python peers, scratch directories, node processes,
-//! synthetic telemetry and the Janssen fit. A test takes them with `mod common;`.
+//! synthetic telemetry and the Janssen and Beverloo fits. A test takes them with `mod common;`.
 #![allow(dead_code)]
 
+pub mod beverloo_fit;
 pub mod examples;
 pub mod janssen_fit;
 pub mod node_process;
