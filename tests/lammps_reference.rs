@@ -25,6 +25,23 @@ fn run(command: &mut Command) -> String {
     text
 }
 
+/// Whether a missing `lmp` is a failure: under CI (`CI=true`, as GitHub and GitLab set it) or
+/// `SILO_DEM_REQUIRE_LAMMPS=1` (which `.ci/run` may set); `SILO_DEM_REQUIRE_LAMMPS=0` wins.
+fn lammps_required() -> bool {
+    let set = |name: &str| {
+        std::env::var(name)
+            .ok()
+            .map(|v| v.trim().to_ascii_lowercase())
+    };
+    match set("SILO_DEM_REQUIRE_LAMMPS").as_deref() {
+        Some("1" | "true" | "yes") => true,
+        Some("0" | "false" | "no") => false,
+        _ => set("CI")
+            .as_deref()
+            .is_some_and(|v| v == "true" || v == "1"),
+    }
+}
+
 /// `reference.py fill` writes silo-dem's unsettled planar lattice (sites, jitter, velocities,
 /// size shuffle, from the same SplitMix64 stream): the LAMMPS run starts from the very state
 /// `simulate` starts from with the same seed and count.
@@ -80,12 +97,18 @@ fn the_reference_fill_is_silo_dem_s_unsettled_lattice() {
 /// The deck runs in the installed LAMMPS (Debian `lammps`, binary `lmp`, or `$LMP`): a
 /// 300-sphere silo, two settling checks and one output interval of discharge give the files
 /// `reference.py` reads, with a tally for every hopper segment. Without LAMMPS it says so and
-/// checks nothing else (LAMMPS is not a build dependency).
+/// checks nothing else (LAMMPS is not a build dependency), except where LAMMPS is required
+/// ([`lammps_required`]): there a missing `lmp` fails, so that CI cannot pass without the deck.
 #[test]
 fn the_lammps_deck_runs_when_lammps_is_installed() {
     let lmp = std::env::var("LMP").unwrap_or_else(|_| "lmp".into());
-    if Command::new(&lmp).arg("-h").output().is_err() {
-        eprintln!("{lmp} not found: the LAMMPS deck is not run (apt-get install lammps)");
+    if let Err(e) = Command::new(&lmp).arg("-h").output() {
+        let why = format!("{lmp} could not be started ({e}): the LAMMPS deck is not run (apt-get install lammps, or set LMP)");
+        assert!(
+            !lammps_required(),
+            "{why}; LAMMPS is required here (CI=true or SILO_DEM_REQUIRE_LAMMPS=1)"
+        );
+        eprintln!("{why}; skipped (set SILO_DEM_REQUIRE_LAMMPS=1 to make this a failure)");
         return;
     }
     let dir = common::scratch::scratch("lammps-reference-deck");
