@@ -2,9 +2,9 @@
 //! on a terminal, a log line every 10 s elsewhere (CI, log files, `ros2 launch`).
 //!
 //! The percent and the ETA come from what ends the phase: a discharge that runs until the silo
-//! is empty is measured by the mass discharged ([`discharge_fraction`]), a fill by how far the
-//! kinetic energy has come down to the settle threshold ([`settle_fraction`]), each or the cap
-//! on simulated time, whichever is nearer. Updates come once per telemetry interval, never from
+//! is empty is measured by the mass discharged ([`discharge_fraction`]), a fill by how far its
+//! settling rule is from holding ([`SettleProgress`]), each or the cap on simulated time,
+//! whichever is nearer. Updates come once per telemetry interval, never from
 //! the per-step force loop.
 
 use std::io::IsTerminal;
@@ -113,23 +113,97 @@ pub fn discharge_fraction(
     f.clamp(0.0, 1.0)
 }
 
-/// Done fraction of a fill that settles when the mean kinetic energy falls below `threshold_j`
-/// or at `cap_s`: how far the energy has come down, on a log scale, from the highest seen to the
-/// threshold, or the time toward the cap, whichever is further.
-pub fn settle_fraction(
-    sim_time_s: Real,
-    cap_s: Real,
-    mean_energy_j: Real,
-    peak_energy_j: Real,
-    threshold_j: Real,
-) -> Real {
-    let by_time = sim_time_s / cap_s.max(1e-12);
-    let by_energy = if peak_energy_j > threshold_j && mean_energy_j > 0.0 && threshold_j > 0.0 {
-        (peak_energy_j / mean_energy_j).ln() / (peak_energy_j / threshold_j).ln()
-    } else {
+/// The fill's settling rule (`fill.settle_*`, `Silo::settle`) as the progress sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SettleRule {
+    pub min_time_s: Real,
+    pub max_time_s: Real,
+    pub kinetic_energy_j: Real,
+    pub height_tolerance: Real,
+    pub wall_force_tolerance: Real,
+}
+
+impl SettleRule {
+    pub fn of(fill: &crate::config::FillConfig) -> Self {
+        Self {
+            min_time_s: fill.min_settle_time_s.min(fill.max_settle_time_s),
+            max_time_s: fill.max_settle_time_s,
+            kinetic_energy_j: fill.settle_kinetic_energy_j,
+            height_tolerance: fill.settle_height_tolerance,
+            wall_force_tolerance: fill.settle_wall_force_tolerance,
+        }
+    }
+}
+
+/// How far `value` has come down from `peak` to `target` on a log scale: 0 at the peak, 1 at
+/// or below the target (a target of 0 is reached only at 0).
+fn toward(value: Real, peak: Real, target: Real) -> Real {
+    if value <= target {
+        1.0
+    } else if target <= 0.0 || peak <= value {
         0.0
-    };
-    by_time.max(by_energy).clamp(0.0, 1.0)
+    } else {
+        ((peak / value).ln() / (peak / target).ln()).clamp(0.0, 1.0)
+    }
+}
+
+/// Done fraction of a fill that stops on its settling rule ([`SettleRule`]): the rule holds when
+/// every one of its conditions does, so the fraction is that of the condition furthest from
+/// holding (the time toward `min_time_s`; the mean kinetic energy and the window-to-window
+/// changes of the fill height and of the bin-wall force, each on a log scale from the highest
+/// seen to its threshold; a change not measured yet counts 0), or the time toward the cap
+/// `max_time_s`, whichever is further. [`Progress::update`] never shows it going back.
+#[derive(Clone, Debug)]
+pub struct SettleProgress {
+    rule: SettleRule,
+    peak: [Real; 3],
+}
+
+impl SettleProgress {
+    pub fn new(rule: SettleRule) -> Self {
+        Self {
+            rule,
+            peak: [0.0; 3],
+        }
+    }
+
+    /// After `elapsed` s of settling: the mean kinetic energy per particle and, once two
+    /// windows have been compared, the relative changes of the fill height and bin-wall force.
+    pub fn fraction(
+        &mut self,
+        elapsed: Real,
+        mean_energy_j: Real,
+        changes: Option<(Real, Real)>,
+    ) -> Real {
+        let r = &self.rule;
+        let by_cap = elapsed / r.max_time_s.max(1e-12);
+        let by_min_time = if r.min_time_s > 0.0 {
+            elapsed / r.min_time_s
+        } else {
+            1.0
+        };
+        let values = [
+            Some(mean_energy_j),
+            changes.map(|c| c.0),
+            changes.map(|c| c.1),
+        ];
+        let targets = [
+            r.kinetic_energy_j,
+            r.height_tolerance,
+            r.wall_force_tolerance,
+        ];
+        let mut rule = by_min_time.min(1.0);
+        for k in 0..3 {
+            rule = rule.min(match values[k] {
+                Some(v) if v.is_finite() => {
+                    self.peak[k] = self.peak[k].max(v);
+                    toward(v, self.peak[k], targets[k])
+                }
+                _ => 0.0,
+            });
+        }
+        by_cap.max(rule).clamp(0.0, 1.0)
+    }
 }
 
 /// One progress display for a sequence of phases; see the module docs.
@@ -288,13 +362,35 @@ mod tests {
     }
 
     #[test]
-    fn a_fill_is_measured_by_its_energy_toward_the_threshold() {
-        // Energy down from 1e-2 J to 1e-4 J of a 1e-6 J threshold: half way on a log scale.
-        let f = settle_fraction(0.5, 10.0, 1e-4, 1e-2, 1e-6);
+    fn a_fill_is_measured_by_the_condition_of_its_rule_furthest_from_holding() {
+        let rule = SettleRule {
+            min_time_s: 0.3,
+            max_time_s: 10.0,
+            kinetic_energy_j: 1e-6,
+            height_tolerance: 1e-3,
+            wall_force_tolerance: 1e-2,
+        };
+        let mut p = SettleProgress::new(rule);
+        // Before two windows are compared only the time toward the cap counts.
+        assert_eq!(p.fraction(1.0, 1e-2, None), 0.1);
+        // Changes at their first (peak) values: still the cap.
+        assert_eq!(p.fraction(2.0, 1e-4, Some((1e-1, 1e0))), 0.2);
+        // Energy half way down (log scale), height change half way (1e-1 → 1e-2 of 1e-3),
+        // the force change already below its tolerance: the rule is half way.
+        let f = p.fraction(2.5, 1e-4, Some((1e-2, 1e-3)));
         assert!((f - 0.5).abs() < 1e-12, "{f}");
-        // Energy still at its peak: only the time toward the cap counts.
-        assert_eq!(settle_fraction(1.0, 10.0, 1e-2, 1e-2, 1e-6), 0.1);
-        assert_eq!(settle_fraction(0.3, 10.0, 1e-7, 1e-2, 1e-6), 1.0);
+        // Every condition met: done, even long before the cap.
+        assert_eq!(p.fraction(3.0, 1e-7, Some((1e-4, 1e-3))), 1.0);
+        // The kinetic energy alone (the old measure) is not enough: the bed still compacts.
+        let mut q = SettleProgress::new(rule);
+        q.fraction(0.1, 1e-2, Some((1e-1, 1e-1)));
+        assert!(q.fraction(0.4, 1e-8, Some((1e-1, 1e-1))) < 0.05);
+        // min_time_s not reached yet holds it back.
+        let mut r = SettleProgress::new(SettleRule {
+            min_time_s: 4.0,
+            ..rule
+        });
+        assert_eq!(r.fraction(2.0, 1e-8, Some((0.0, 0.0))), 0.5);
     }
 
     #[test]

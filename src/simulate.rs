@@ -159,22 +159,32 @@ pub struct Run {
     last_discharge_time: Real,
 }
 
+/// The settling changes once two windows have been compared (the fill's progress).
+pub fn settle_changes(s: &FillSettling) -> Option<(Real, Real)> {
+    s.windows_compared
+        .then_some((s.fill_height_change, s.bin_wall_force_change))
+}
+
+/// The fill's progress text: the settling rule's numbers so far.
+pub fn settle_detail(s: &FillSettling) -> String {
+    match settle_changes(s) {
+        Some((dh, df)) => format!(
+            "fill height change {dh:.1e}, bin-wall force change {df:.1e}, mean KE {:.2e} J",
+            s.mean_kinetic_energy_j
+        ),
+        None => format!("mean KE {:.2e} J", s.mean_kinetic_energy_j),
+    }
+}
+
 impl Run {
-    /// [`Run::start`] with the fill shown on `progress`: its percent is how far the kinetic
-    /// energy has come down to the settle threshold (or the time toward the cap).
+    /// [`Run::start`] with the fill shown on `progress`: its percent is how far the settling
+    /// rule is from holding ([`crate::progress::SettleProgress`]), or the time toward the cap.
     pub fn start_showing(config: &Config, progress: &mut Progress) -> Result<Self, SiloError> {
-        let max_fill = config.fill.max_settle_time_s;
-        let mut peak_energy: Real = 0.0;
-        let run = Self::start(config, |t, ke| {
-            peak_energy = peak_energy.max(ke);
-            let settle = crate::progress::settle_fraction(
-                t,
-                max_fill,
-                ke,
-                peak_energy,
-                config.fill.settle_kinetic_energy_j,
-            );
-            progress.update("fill", t, Some(settle), &format!("mean KE {ke:.2e} J"));
+        let mut settle =
+            crate::progress::SettleProgress::new(crate::progress::SettleRule::of(&config.fill));
+        let run = Self::start(config, |t, s| {
+            let done = settle.fraction(t, s.mean_kinetic_energy_j, settle_changes(s));
+            progress.update("fill", t, Some(done), &settle_detail(s));
         });
         progress.finish();
         run
@@ -183,7 +193,7 @@ impl Run {
     /// Fills (or loads the fill) and removes the plug.
     pub fn start(
         config: &Config,
-        mut fill_progress: impl FnMut(Real, Real),
+        mut fill_progress: impl FnMut(Real, &FillSettling),
     ) -> Result<Self, SiloError> {
         let clock = Instant::now();
         let mut silo = Silo::filled(config, &mut fill_progress)?;

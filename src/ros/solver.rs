@@ -427,9 +427,10 @@ impl Solver {
 fn start_silo(config: &Config) -> Result<Silo, SolverError> {
     let clock = Instant::now();
     let mut last_log = Instant::now();
-    let run = Run::start(config, |t, ke| {
+    let run = Run::start(config, |t, s| {
         if last_log.elapsed() >= Duration::from_secs(5) {
             last_log = Instant::now();
+            let ke = s.mean_kinetic_energy_j;
             info!("filling: settle time {t:.3} s, mean kinetic energy {ke:.2e} J");
         }
     })?;

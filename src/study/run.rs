@@ -346,24 +346,27 @@ fn make_shared_fills(runs: &[SeedRun], out_dir: &Path) -> Result<(), StudyError>
         let started = Instant::now();
         let mut last = Instant::now();
         let mut bar = crate::progress::Progress::terminal_only();
-        let mut peak_energy: Real = 0.0;
-        let silo = Silo::filled(&base, |t, ke| {
-            peak_energy = peak_energy.max(ke);
+        let mut settle =
+            crate::progress::SettleProgress::new(crate::progress::SettleRule::of(&base.fill));
+        let silo = Silo::filled(&base, |t, s| {
             if bar.shows_bar() {
-                let (cap, threshold) = (
-                    base.fill.max_settle_time_s,
-                    base.fill.settle_kinetic_energy_j,
+                let done = settle.fraction(
+                    t,
+                    s.mean_kinetic_energy_j,
+                    crate::simulate::settle_changes(s),
                 );
-                let settle = crate::progress::settle_fraction(t, cap, ke, peak_energy, threshold);
                 bar.update(
                     "fill",
                     t,
-                    Some(settle),
-                    &format!("shared fill, mean KE {ke:.2e} J"),
+                    Some(done),
+                    &format!("shared fill, {}", crate::simulate::settle_detail(s)),
                 );
             } else if last.elapsed().as_secs_f64() >= 15.0 {
                 last = Instant::now();
-                log::info!("shared fill: settled {t:.2} s, mean kinetic energy {ke:.2e} J");
+                log::info!(
+                    "shared fill: settled {t:.2} s, {}",
+                    crate::simulate::settle_detail(s)
+                );
             }
         })?;
         bar.finish();

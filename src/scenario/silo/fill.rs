@@ -249,10 +249,10 @@ impl Silo {
     }
 
     /// Builds and settles the silo, or loads the settled fill from the cache.
-    /// `progress` is called with (simulated settle time, mean kinetic energy per particle).
+    /// `progress` is called with (simulated settle time, the settling rule's state so far).
     pub fn filled(
         config: &Config,
-        mut progress: impl FnMut(Real, Real),
+        mut progress: impl FnMut(Real, &super::FillSettling),
     ) -> Result<Self, SiloError> {
         if let Some(fill) = config.fill_config() {
             let mut silo = Self::filled(&fill, progress)?;

@@ -29,6 +29,10 @@ pub struct FillSettling {
     pub bin_wall_force_change: Real,
     /// At the end, J.
     pub mean_kinetic_energy_j: Real,
+    /// Two windows have been compared, so the changes above are measured (the fill's
+    /// progress, [`crate::progress::SettleProgress`]); not recorded.
+    #[serde(skip)]
+    pub windows_compared: bool,
 }
 
 /// The settling rule of `fill` in words.
@@ -76,7 +80,10 @@ impl Silo {
     /// ([`crate::interrupt`], checked before every step). `fill.settle_damping_per_s` damps
     /// every particle meanwhile and is off when this returns. The result is in
     /// [`Silo::settling`].
-    pub fn settle(&mut self, progress: &mut impl FnMut(Real, Real)) -> Result<(), SiloError> {
+    pub fn settle(
+        &mut self,
+        progress: &mut impl FnMut(Real, &FillSettling),
+    ) -> Result<(), SiloError> {
         let fill = self.config.fill.clone();
         let dt = self.world.settings.time_step;
         let check_every = (SETTLE_CHECK_S / dt).max(1.0) as u64;
@@ -127,6 +134,7 @@ impl Silo {
             record.bin_wall_force_n = window_mean(&forces, window);
             let changes = relative_change(&heights, window).zip(relative_change(&forces, window));
             if let Some((dh, df)) = changes {
+                record.windows_compared = true;
                 record.fill_height_change = dh;
                 record.bin_wall_force_change = df;
             }
@@ -141,7 +149,7 @@ impl Silo {
                 log::warn!("fill interrupted after {elapsed:.3} s of settling (mean kinetic energy {mean:.3e} J)");
                 break;
             }
-            progress(elapsed, mean);
+            progress(elapsed, &record);
             record.settled = elapsed >= min_time
                 && mean < fill.settle_kinetic_energy_j
                 && changes.is_some_and(|(dh, df)| {
