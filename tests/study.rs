@@ -137,6 +137,9 @@ fn the_report_shows_whether_the_low_speed_ordering_depends_on_grid_and_threshold
         interrupted_cases: Vec::new(),
         quick: false,
         duration_s: None,
+        steady: None,
+        base_seed: None,
+        lammps_reference: None,
         jobs: 2,
         seeds: SEEDS,
         wall_seconds: 1.0,
@@ -195,6 +198,9 @@ fn a_missing_case_is_not_evaluated_and_the_report_names_every_finding() {
     let study = StudyResult {
         quick: true,
         duration_s: Some(0.8),
+        steady: None,
+        base_seed: None,
+        lammps_reference: None,
         jobs: 2,
         seeds: 1,
         wall_seconds: 1.0,
@@ -332,4 +338,159 @@ fn quick_study_through_the_binary_writes_every_file_and_resumes() {
     assert!(out.join("baseline/summary.json").exists());
     let again = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     assert_eq!(finding_lines(&again).len(), FINDING_TITLES.len());
+}
+
+/// `--steady` and `--base-seed` refuse bad values before any work, naming the flag and the
+/// allowed range (no output directory is made).
+#[test]
+fn bad_steady_and_base_seed_values_are_refused_with_the_flag_and_its_range() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("study_steady_never_written");
+    let _ = std::fs::remove_dir_all(&out);
+    for (flag, value, expected) in [
+        ("--steady", "0", "(0, 30]"),
+        ("--steady", "-1", "(0, 30]"),
+        ("--steady", "nan", "(0, 30]"),
+        ("--steady", "inf", "(0, 30]"),
+        ("--steady", "30.5", "(0, 30]"),
+        ("--steady", "two", "not a number"),
+        ("--base-seed", "-1", "0..=18446744073709551551"),
+        ("--base-seed", "1.5", "0..=18446744073709551551"),
+        (
+            "--base-seed",
+            "18446744073709551615",
+            "18446744073709551551",
+        ),
+    ] {
+        let output = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
+            .args(["study", "paper", "--quick", flag, value, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{flag} {value} accepted");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(
+            stderr.contains(flag) && stderr.contains(expected),
+            "{flag} {value}: {stderr}"
+        );
+    }
+    assert!(!out.exists(), "a refused study wrote {}", out.display());
+}
+
+/// `--base-seed N` is the same study as case files that say `seed: N`: the same runs (every
+/// case's configuration, hence its fill, and its output directory), seeds N, N+1, … .
+#[test]
+fn base_seed_is_the_same_as_the_seed_in_the_case_files() {
+    use silo_dem::study::{load_cases, seed_runs};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cases = load_cases(&root.join("launch_config/paper_cases")).unwrap();
+    let mut seeded = cases.clone();
+    for c in &mut seeded {
+        c.config.seed = 101;
+    }
+    let out = Path::new("out/study-paper");
+    let by_flag = seed_runs(&cases, 2, Some(101), out);
+    let by_files = seed_runs(&seeded, 2, None, out);
+    assert_eq!(by_flag.len(), 2 * cases.len());
+    for (a, b) in by_flag.iter().zip(&by_files) {
+        assert_eq!(a.spec.config, b.spec.config, "{}", a.spec.name);
+        assert_eq!(a.dir, b.dir);
+        assert_eq!(
+            silo_dem::scenario::silo::Silo::fill_key(&a.spec.config),
+            silo_dem::scenario::silo::Silo::fill_key(&b.spec.config)
+        );
+        assert_eq!(a.spec.config.seed, 101 + a.replicate as u64);
+    }
+    // Without the flag every case keeps its own seed.
+    let own = seed_runs(&cases, 1, None, out);
+    assert!(own
+        .iter()
+        .zip(&cases)
+        .all(|(r, c)| r.spec.config.seed == c.config.seed));
+}
+
+/// `--quick --steady S` through the binary (two cases, to keep it short): every case
+/// recirculates, REPORT.md says the mode and its window, and the rate is the window's
+/// (1.0–1.5 s of `timeseries.csv`), not the whole run's.
+#[test]
+fn quick_steady_study_measures_the_steady_window() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = root.join("target/test-out/study-steady");
+    let cases_dir = root.join("target/test-out/study-steady-cases");
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&cases_dir);
+    std::fs::create_dir_all(&cases_dir).unwrap();
+    // Kept between runs: the fills do not depend on recirculation.
+    let fills = root.join("target/test-out/study-steady-fills");
+    for name in ["baseline", "theta60_h006_levelB"] {
+        let text =
+            std::fs::read_to_string(root.join(format!("launch_config/paper_cases/{name}.yaml")))
+                .unwrap();
+        std::fs::write(
+            cases_dir.join(format!("{name}.yaml")),
+            format!("{text}\nfill:\n  cache_dir: {}\n", fills.display()),
+        )
+        .unwrap();
+    }
+    let output = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
+        .current_dir(root)
+        .args(["study", "paper", "--quick", "--steady", "0.5", "--out"])
+        .arg(&out)
+        .arg("--cases-dir")
+        .arg(&cases_dir)
+        .output()
+        .expect("runs silo-dem");
+    let log = String::from_utf8_lossy(&output.stderr).to_string();
+    assert!(output.status.success(), "study failed:\n{log}");
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains("Mode: **quick, steady (recirculating)**"),
+        "{report}"
+    );
+    assert!(
+        report.contains("`--steady 0.5`") && report.contains("**steady window 1.00–1.50 s**"),
+        "{report}"
+    );
+    assert!(report.contains("steady window 1.00-1.50 s (recirculating"));
+    assert!(report.contains("the silo is kept full by recirculation"));
+    let study: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(study["steady"]["window_s"], 0.5);
+    for name in ["baseline", "theta60_h006_levelB"] {
+        let dir = out.join(name);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["config"]["discharge"]["recirculate"], true);
+        assert!((summary["simulated_discharge_s"].as_f64().unwrap() - 1.5).abs() < 0.01);
+        // The window's count difference, read here independently of the study.
+        let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+        let at = |t: f64| -> f64 {
+            csv.lines()
+                .skip(1)
+                .map(|l| l.split(',').take(2).map(|v| v.parse().unwrap()).collect())
+                .filter(|r: &Vec<f64>| r[0] <= t + 1e-9)
+                .last()
+                .map(|r| r[1])
+                .unwrap()
+        };
+        let rate = (at(1.5) - at(1.0)) / 0.5;
+        let case = study["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == name)
+            .unwrap();
+        let reported = case["discharge_rate_particles_per_s"].as_f64().unwrap();
+        println!(
+            "{name}: {reported:.1} particles/s over 1.0-1.5 s, whole run {:.1}, settled at {}",
+            summary["discharge_rate_particles_per_s"], case["steady_settling_s"]
+        );
+        assert!(rate > 100.0, "{name}: {rate}");
+        assert!(
+            (reported - rate).abs() < 0.02 * rate,
+            "{name}: {reported} vs {rate}"
+        );
+        assert!(case["discharge_rate_se"].as_f64().is_some(), "{case}");
+    }
 }

@@ -26,6 +26,37 @@ pub struct StudyArgs {
     #[arg(long, default_value_t = 0,
           value_parser = clap::value_parser!(u64).range(0..=silo_dem::study::MAX_SEEDS as u64))]
     pub seeds: u64,
+    /// The first seed of every case (replacing the case files' `seed`; then N+1, … for
+    /// --seeds). Default: each case's own seed.
+    #[arg(long = "base-seed", value_name = "N", allow_hyphen_values = true,
+          value_parser = parse_base_seed)]
+    pub base_seed: Option<u64>,
+    /// Steady mode: every case recirculates, the first 1 s of discharge is discarded and the
+    /// next S simulated seconds are measured (default: the draining discharge, the paper's).
+    #[arg(long, value_name = "S", allow_hyphen_values = true, value_parser = parse_steady)]
+    pub steady: Option<f64>,
+}
+
+/// `--base-seed`: a whole number that leaves room for every replicate's seed.
+fn parse_base_seed(text: &str) -> Result<u64, String> {
+    let max = silo_dem::study::MAX_BASE_SEED;
+    match text.trim().parse::<u64>() {
+        Ok(n) if n <= max => Ok(n),
+        _ => Err(format!("allowed a whole number in 0..={max}")),
+    }
+}
+
+/// `--steady`: a number of simulated seconds in the range of [`silo_dem::study::SteadyWindow`].
+fn parse_steady(text: &str) -> Result<f64, String> {
+    let value: f64 = text.trim().parse().map_err(|_| {
+        format!(
+            "not a number; allowed (0, {}] simulated seconds",
+            silo_dem::study::MAX_STEADY_S
+        )
+    })?;
+    silo_dem::study::SteadyWindow::new(value)
+        .map(|_| value)
+        .map_err(|e| e.to_string())
 }
 
 pub fn run(args: StudyArgs) -> Result<()> {
@@ -36,6 +67,8 @@ pub fn run(args: StudyArgs) -> Result<()> {
         cases_dir,
         jobs,
         seeds,
+        base_seed,
+        steady,
     } = args;
     let options = silo_dem::study::StudyOptions {
         out_dir: out.clone(),
@@ -43,6 +76,8 @@ pub fn run(args: StudyArgs) -> Result<()> {
         quick,
         jobs,
         seeds: seeds as usize,
+        base_seed,
+        steady_s: steady,
     };
     #[cfg(any(feature = "record", feature = "ros"))]
     silo_dem::interrupt::install()?;

@@ -13,6 +13,7 @@ use crate::silo_figures::ParticleFrame;
 
 use super::low_speed_zone::LowSpeedZone;
 use super::significance::Estimate;
+use super::steady::{measured_settling, window_means, SteadyWindow, SETTLING_BAND_SE};
 use super::{io_error, StudyError};
 
 /// What the study remembers of a finished case, next to its summary.json (`case.json`).
@@ -36,6 +37,9 @@ pub struct CaseRecord {
     /// The study's low-speed zone ([`super::low_speed_zone`]); `None` in records of older runs.
     #[serde(default)]
     pub low_speed_zone: Option<LowSpeedZone>,
+    /// `--steady`: the recirculating run's measured window (`None`: the draining discharge).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady: Option<SteadyWindow>,
 }
 
 /// The V-shape proxy at one flow-pattern snapshot.
@@ -166,6 +170,10 @@ pub struct CaseResult {
     pub v_frames: Vec<VFrame>,
     pub fill_top_m: Real,
     pub case_wall_seconds: Real,
+    /// `--steady`: settling measured after the run ([`super::steady::measured_settling`]; the
+    /// latest over the seeds); `None` in the draining mode or when the rate never settled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_settling_s: Option<Real>,
 }
 
 fn one_seed() -> usize {
@@ -268,10 +276,37 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
     let config = &summary["config"];
     let enabled = config["insert"]["enabled"].as_bool().unwrap_or(false);
     let window = list(&summary["rate_window_s"]);
-    let errors = if window.len() == 2 {
-        block_errors(&read("timeseries.csv")?, window[0], window[1])
-    } else {
-        BlockErrors::default()
+    // A steady run's window is the study's, not summary.json's whole recirculating run.
+    let steady = match record.steady {
+        Some(w) => {
+            let csv = read("timeseries.csv")?;
+            let means = window_means(&csv, w.from_s(), w.to_s()).ok_or_else(|| {
+                format(
+                    "timeseries.csv",
+                    format!("no rows span the steady window {}", w.label()),
+                )
+            })?;
+            let errors = block_errors(&csv, means.from_s, means.to_s);
+            let settling = errors.rate.and_then(|se| {
+                measured_settling(
+                    &csv,
+                    means.rate_particles_per_s,
+                    SETTLING_BAND_SE * se,
+                    w.to_s(),
+                )
+            });
+            Some((w, means, errors, settling))
+        }
+        None => None,
+    };
+    let errors = match (&steady, window.len()) {
+        (Some((_, _, errors, _)), _) => errors.clone(),
+        (None, 2) => block_errors(&read("timeseries.csv")?, window[0], window[1]),
+        _ => BlockErrors::default(),
+    };
+    let segment_pressure_pa = match &steady {
+        Some((_, means, _, _)) => means.segment_pressure_pa.clone(),
+        None => segment_pressure_pa,
     };
     Ok(CaseResult {
         name: record.name.clone(),
@@ -280,10 +315,19 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
         insert_height_m: enabled.then(|| num(&config["insert"]["height_above_orifice_m"])),
         particles: summary["initial_particles"].as_u64().unwrap_or(0),
         removed_for_insert: record.removed_for_insert,
-        discharge_rate_particles_per_s: num(&summary["discharge_rate_particles_per_s"]),
+        discharge_rate_particles_per_s: steady.as_ref().map_or_else(
+            || num(&summary["discharge_rate_particles_per_s"]),
+            |s| s.1.rate_particles_per_s,
+        ),
         discharge_rate_se: errors.rate,
-        mass_rate_kg_per_s: num(&summary["mass_rate_kg_per_s"]),
-        rate_window: summary["rate_window"].as_str().unwrap_or("").to_string(),
+        mass_rate_kg_per_s: steady.as_ref().map_or_else(
+            || num(&summary["mass_rate_kg_per_s"]),
+            |s| s.1.mass_rate_kg_per_s,
+        ),
+        rate_window: steady.as_ref().map_or_else(
+            || summary["rate_window"].as_str().unwrap_or("").to_string(),
+            |s| s.0.label(),
+        ),
         time_to_empty_s: summary["time_to_empty_s"].as_f64(),
         simulated_discharge_s: num(&summary["simulated_discharge_s"]),
         discharged_particles: summary["discharged_particles"].as_u64().unwrap_or(0),
@@ -301,11 +345,12 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
         v_frames: record.v_frames.clone(),
         fill_top_m: num(&summary["fill_top_m"]),
         case_wall_seconds: record.case_wall_seconds,
+        steady_settling_s: steady.and_then(|s| s.3),
     })
 }
 
 /// Batch-means standard errors of one run.
-#[derive(Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 struct BlockErrors {
     rate: Option<Real>,
     mean_pressure: Option<Real>,

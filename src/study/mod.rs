@@ -17,6 +17,7 @@
 
 mod cases;
 mod install;
+pub mod lammps;
 mod low_speed_figure;
 pub mod low_speed_zone;
 mod measure;
@@ -24,6 +25,7 @@ mod replicates;
 mod report;
 mod run;
 pub mod significance;
+pub mod steady;
 mod verdicts;
 
 use std::path::Path;
@@ -41,7 +43,8 @@ pub use low_speed_zone::{LowSpeedSampler, LowSpeedZone};
 pub use measure::{beverloo_rate, read_case, v_depth, CaseRecord, CaseResult, VFrame};
 pub use replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 pub use report::{report_markdown, FIGURES};
-pub use run::{default_jobs, run_paper_study, StudyOptions, StudyResult};
+pub use run::{default_jobs, run_paper_study, StudyOptions, StudyResult, MAX_BASE_SEED};
+pub use steady::{SteadyWindow, MAX_STEADY_S, STEADY_SETTLE_S};
 pub use verdicts::{verdicts, Finding, Verdict};
 
 /// `--quick`: particles in the silo (same silo, same insert geometry; a lower fill).

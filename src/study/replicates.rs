@@ -1,5 +1,5 @@
 //! Replicate fills (`study paper --seeds N`): every case runs from N independent fills (the
-//! case's `seed`, then `seed + 1`, …), and the per-seed results combine into one
+//! case's `seed`, or `--base-seed`, then `seed + 1`, …), and the per-seed results combine into one
 //! [`CaseResult`] whose means carry standard errors from the seeds and from the batch means
 //! inside each run ([`combine`]).
 //!
@@ -34,13 +34,21 @@ pub struct SeedRun {
 }
 
 /// Every case × every seed, the first seed of every case first (so that an interrupted
-/// replicated study has whole single-seed results soonest).
-pub fn seed_runs(cases: &[CaseSpec], seeds: usize, out_dir: &Path) -> Vec<SeedRun> {
+/// replicated study has whole single-seed results soonest). `base_seed` (`--base-seed`)
+/// replaces every case's own `seed` as the first one: the same runs as case files that say
+/// `seed: N`.
+pub fn seed_runs(
+    cases: &[CaseSpec],
+    seeds: usize,
+    base_seed: Option<u64>,
+    out_dir: &Path,
+) -> Vec<SeedRun> {
     let mut runs = Vec::new();
     for replicate in 0..seeds.max(1) {
         for (i, case) in cases.iter().enumerate() {
             let mut spec = case.clone();
-            spec.config.seed = case.config.seed + replicate as u64;
+            // `--base-seed` is checked to leave room for MAX_SEEDS replicates.
+            spec.config.seed = base_seed.unwrap_or(case.config.seed) + replicate as u64;
             let dir = if replicate == 0 {
                 out_dir.join(&case.name)
             } else {
@@ -168,5 +176,9 @@ pub fn combine_seeds(per_seed: &[CaseResult]) -> Option<CaseResult> {
         v_frames,
         fill_top_m: mean(per_seed.iter().map(|c| c.fill_top_m)),
         case_wall_seconds: per_seed.iter().map(|c| c.case_wall_seconds).sum(),
+        steady_settling_s: per_seed
+            .iter()
+            .filter_map(|c| c.steady_settling_s)
+            .reduce(Real::max),
     })
 }

@@ -11,7 +11,8 @@ use super::low_speed_zone::{
 };
 use super::verdicts::{angle_case, baseline, level_case};
 use super::{
-    io_error, CaseResult, StudyError, StudyResult, Verdict, FULL_MAX_DISCHARGE_S, INSTALL_SETTLE_S,
+    io_error, CaseResult, SteadyWindow, StudyError, StudyResult, Verdict, FULL_MAX_DISCHARGE_S,
+    INSTALL_SETTLE_S,
 };
 
 /// File names of the cross-case figures.
@@ -196,6 +197,39 @@ fn low_speed_sensitivity(s: &mut String, cases: &[CaseResult]) {
     }
 }
 
+/// The steady mode's paragraph (`--steady`): its window, and the settling measured per case.
+fn steady_text(study: &StudyResult, w: SteadyWindow, n: u64) -> String {
+    let settled: Vec<String> = study
+        .cases
+        .iter()
+        .map(|c| {
+            c.steady_settling_s
+                .map_or(format!("{} not settled", c.name), |t| {
+                    format!("{} {t:.2} s", c.name)
+                })
+        })
+        .collect();
+    let late = study
+        .cases
+        .iter()
+        .any(|c| c.steady_settling_s.is_none_or(|t| t > w.from_s()));
+    format!(
+        "This run is in **steady mode** (`--steady {}`): every case recirculates (each discharged sphere is put back on top, as in the live experiments), the first {} s of discharge is discarded (settling) and the **steady window {:.2}–{:.2} s** is measured: rate, pressures and low-speed zone are means over it, with batch means (4 blocks) inside it, with {n} particles per silo{}. The default mode drains the silo instead (the paper's discharge; see docs/study-statistics.md). Settling, measured as in the live experiments (the time from the plug's removal from which the running mean of the rate stays within {} SE of the window's rate): {}.{}\n\n",
+        w.window_s,
+        w.settle_s,
+        w.from_s(),
+        w.to_s(),
+        if study.quick { " (`--quick`: a lower fill)" } else { "" },
+        super::steady::SETTLING_BAND_SE,
+        settled.join(", "),
+        if late {
+            " **Caution:** in at least one case the running mean had not settled by the window's start (or not at all). It carries the start-up deficit as t₀/t, so this is conservative, but the window may still hold part of the flow's start: compare the window's batch rates, or run a longer `--steady`."
+        } else {
+            ""
+        }
+    )
+}
+
 /// `REPORT.md` from the study's numbers.
 pub fn report_markdown(study: &StudyResult) -> String {
     let mut s = String::new();
@@ -208,7 +242,12 @@ pub fn report_markdown(study: &StudyResult) -> String {
     }
     s.push_str(&format!(
         "Mode: **{}**, {} cases × {} seed(s) (independent fills; `--seeds`), {} side by side; the cases took {:.0} s of wall time added up (preparation and discharge, as recorded when each ran; side by side, the study takes less); this invocation took {:.0} s.\n\n",
-        if study.quick { "quick" } else { "full" },
+        match (study.quick, study.steady.is_some()) {
+            (true, false) => "quick",
+            (false, false) => "full",
+            (true, true) => "quick, steady (recirculating)",
+            (false, true) => "full, steady (recirculating)",
+        },
         cases.len(),
         study.seeds,
         study.jobs,
@@ -224,11 +263,12 @@ pub fn report_markdown(study: &StudyResult) -> String {
         "The paper plots the first 80 s of discharge, but 4,000 particles through a 0.08 m outlet empty in seconds: a Beverloo-type estimate for this planar silo gives about {bev:.0} particles/s, i.e. {:.1} s for 4,000 particles. ",
         4000.0 / bev.max(1e-9)
     ));
-    match study.duration_s {
-        Some(d) => s.push_str(&format!(
+    match (study.steady, study.duration_s) {
+        (Some(w), _) => s.push_str(&steady_text(study, w, n)),
+        (None, Some(d)) => s.push_str(&format!(
             "This **quick** run used {n} particles per silo (same silo and inserts, a lower fill) and {d} s of discharge per case, so it covers the start of the discharge only; its pressures and low-speed zones are averages over that part. The full study (`silo-dem study paper` without `--quick`) runs 4,000 particles until the silo is empty (at most {FULL_MAX_DISCHARGE_S} s).\n\n"
         )),
-        None => s.push_str(&format!(
+        (None, None) => s.push_str(&format!(
             "This run discharged each case until the silo was empty (at most {FULL_MAX_DISCHARGE_S} s), with {n} particles; the paper's 80 s window would be mostly an empty silo here. Means (rate, pressures, velocity field) are taken over the steady part, 15–60 % of the mass discharged.\n\n"
         )),
     }
@@ -332,6 +372,9 @@ pub fn report_markdown(study: &StudyResult) -> String {
         count(Verdict::NotResolved),
         count(Verdict::NotEvaluated)
     ));
+    if let Some(reference) = &study.lammps_reference {
+        s.push_str(&super::lammps::reference_section(reference));
+    }
     s.push_str("## Figures\n\n");
     for f in FIGURES {
         s.push_str(&format!("- [{f}]({f})\n"));

@@ -17,6 +17,7 @@ use crate::simulate::{simulate, SimulateOptions};
 use super::install::prepare_case;
 use super::replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 use super::report::write_figures;
+use super::steady::SteadyWindow;
 use super::{
     beverloo_rate, io_error, load_cases, read_case, report_markdown, shared_fill_config, v_depth,
     verdicts, CaseRecord, CaseResult, CaseSpec, Finding, LowSpeedSampler, StudyError, VFrame,
@@ -33,7 +34,15 @@ pub struct StudyOptions {
     pub jobs: usize,
     /// Independent fills per case; 0 = the default ([`DEFAULT_SEEDS`], 1 with `quick`).
     pub seeds: usize,
+    /// `--base-seed`: the first seed of every case (`None`: each case's own `seed`).
+    pub base_seed: Option<u64>,
+    /// `--steady S`: recirculating runs measured over S s after a settling time (`None`: the
+    /// draining discharge, the paper's); checked by [`SteadyWindow::new`].
+    pub steady_s: Option<Real>,
 }
+
+/// The largest `--base-seed`: room for [`MAX_SEEDS`] consecutive seeds in a u64.
+pub const MAX_BASE_SEED: u64 = u64::MAX - MAX_SEEDS as u64;
 
 /// Cases run side by side by default: one per core, one solver thread each (measured faster
 /// on 2 cores than one case at a time with 2 threads; see README).
@@ -79,7 +88,7 @@ fn run_case(
     total: usize,
     seed_run: &SeedRun,
     options: &StudyOptions,
-    duration: Option<Real>,
+    (duration, steady): (Option<Real>, Option<SteadyWindow>),
     board: &Board,
 ) -> Result<(), StudyError> {
     let case = &seed_run.spec;
@@ -102,6 +111,7 @@ fn run_case(
                 && record.low_speed_zone.is_some()
                 && record.duration_s == duration
                 && record.quick == options.quick
+                && record.steady == steady
             {
                 log::info!(
                     "case {} ({}/{total}): done already, skipped",
@@ -155,7 +165,11 @@ fn run_case(
             });
         }
         let discharged = run.discharged_fraction();
-        if run.silo.config.discharge.recirculate || (0.15..=0.60).contains(&discharged) {
+        let in_window = match steady {
+            Some(w) => run.silo.discharge_time() > w.from_s(),
+            None => run.silo.config.discharge.recirculate || (0.15..=0.60).contains(&discharged),
+        };
+        if in_window {
             zone_window.sample(&run.silo);
         }
         zone_all.sample(&run.silo);
@@ -206,6 +220,7 @@ fn run_case(
         } else {
             zone_all.result()
         }),
+        steady,
     };
     std::fs::write(
         &record_path,
@@ -230,6 +245,16 @@ fn run_case(
 pub struct StudyResult {
     pub quick: bool,
     pub duration_s: Option<Real>,
+    /// `--steady`: the recirculating window of every case (`None`: the draining discharge).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steady: Option<SteadyWindow>,
+    /// `--base-seed` (`None`: each case's own `seed`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base_seed: Option<u64>,
+    /// The recorded LAMMPS reference runs ([`super::lammps`]), when present; REPORT.md only
+    /// (study.json keeps the study's own numbers).
+    #[serde(skip)]
+    pub lammps_reference: Option<super::lammps::ReferenceComparison>,
     pub jobs: usize,
     /// Independent fills per case.
     pub seeds: usize,
@@ -245,19 +270,29 @@ pub struct StudyResult {
 /// Runs the paper's study: every case, then the cross-case figures and `REPORT.md`.
 pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError> {
     let clock = Instant::now();
-    let (cases, jobs, threads) = prepared_cases(options)?;
-    let duration = options.quick.then_some(QUICK_DISCHARGE_S);
+    // Every flag is checked before any work.
+    let steady = options.steady_s.map(SteadyWindow::new).transpose()?;
     let seeds = seed_count(options)?;
+    check_base_seed(options.base_seed)?;
+    let (cases, jobs, threads) = prepared_cases(options, steady.is_some())?;
+    let duration = match steady {
+        Some(w) => Some(w.duration_s()),
+        None => options.quick.then_some(QUICK_DISCHARGE_S),
+    };
     crate::output_path::check_dir(&options.out_dir)?;
     log::info!(
         "study paper{}: {} cases × {seeds} seed(s), {jobs} side by side with {threads} solver thread(s) each; discharge {}",
         if options.quick { " (quick)" } else { "" },
         cases.len(),
-        duration.map_or(format!("until empty (at most {FULL_MAX_DISCHARGE_S} s)"), |d| format!("{d} s per case"))
+        match (steady, duration) {
+            (Some(w), _) => w.label(),
+            (None, Some(d)) => format!("{d} s per case"),
+            (None, None) => format!("until empty (at most {FULL_MAX_DISCHARGE_S} s)"),
+        }
     );
-    let runs = seed_runs(&cases, seeds, &options.out_dir);
+    let runs = seed_runs(&cases, seeds, options.base_seed, &options.out_dir);
     make_shared_fills(&runs, &options.out_dir)?;
-    run_side_by_side(&runs, jobs, options, duration)?;
+    run_side_by_side(&runs, jobs, options, (duration, steady))?;
     let mut per_case: Vec<Vec<CaseResult>> = vec![Vec::new(); cases.len()];
     for run in &runs {
         per_case[run.case].push(read_case(&run.dir)?);
@@ -266,7 +301,10 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         .iter()
         .filter_map(|seeds| combine_seeds(seeds))
         .collect();
-    let findings = verdicts(&results);
+    let mut findings = verdicts(&results);
+    if steady.is_some() {
+        super::verdicts::note_steady_v_shape(&mut findings[0]);
+    }
     let interrupted_cases: Vec<String> = runs
         .iter()
         .filter(|r| super::measure::case_interrupted(&r.dir))
@@ -280,6 +318,11 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
         interrupted_cases,
         quick: options.quick,
         duration_s: duration,
+        steady,
+        base_seed: options.base_seed,
+        lammps_reference: super::lammps::read_reference(Path::new(
+            super::lammps::LAMMPS_RESULTS_DIR,
+        )),
         jobs,
         seeds,
         wall_seconds: clock.elapsed().as_secs_f64(),
@@ -293,7 +336,10 @@ pub fn run_paper_study(options: &StudyOptions) -> Result<StudyResult, StudyError
 
 /// The case files, each checked with the study's particle count (quick) and solver threads;
 /// the cases side by side (jobs) and the solver threads each.
-fn prepared_cases(options: &StudyOptions) -> Result<(Vec<CaseSpec>, usize, u64), StudyError> {
+fn prepared_cases(
+    options: &StudyOptions,
+    recirculate: bool,
+) -> Result<(Vec<CaseSpec>, usize, u64), StudyError> {
     let mut cases = load_cases(&options.cases_dir)?;
     let jobs = if options.jobs == 0 {
         default_jobs()
@@ -308,6 +354,8 @@ fn prepared_cases(options: &StudyOptions) -> Result<(Vec<CaseSpec>, usize, u64),
             case.config.particles.count = QUICK_PARTICLES;
         }
         case.config.solver.threads = threads;
+        // `--steady`: the live experiments' recirculation (the fill does not depend on it).
+        case.config.discharge.recirculate |= recirculate;
         case.config.validate()?;
     }
     Ok((cases, jobs, threads))
@@ -327,6 +375,20 @@ fn seed_count(options: &StudyOptions) -> Result<usize, StudyError> {
         }
         n => n,
     })
+}
+
+/// `--base-seed` leaves room for every replicate's seed.
+fn check_base_seed(base_seed: Option<u64>) -> Result<(), StudyError> {
+    match base_seed {
+        Some(n) if n > MAX_BASE_SEED => {
+            Err(StudyError::Config(crate::error::ConfigError::OutOfRange {
+                key: "--base-seed".into(),
+                value: n.to_string(),
+                range: format!("0..={MAX_BASE_SEED}"),
+            }))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The shared fills first, with every core (one per distinct fill configuration and seed).
@@ -387,7 +449,7 @@ fn run_side_by_side(
     runs: &[SeedRun],
     jobs: usize,
     options: &StudyOptions,
-    duration: Option<Real>,
+    mode: (Option<Real>, Option<SteadyWindow>),
 ) -> Result<(), StudyError> {
     let board = Board {
         fraction: Mutex::new(vec![0.0; runs.len()]),
@@ -402,7 +464,7 @@ fn run_side_by_side(
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(run) = runs.get(i) else { break };
-                if let Err(e) = run_case(i, runs.len(), run, options, duration, &board) {
+                if let Err(e) = run_case(i, runs.len(), run, options, mode, &board) {
                     log::error!(
                         "case {} (seed {}) failed: {e}",
                         run.spec.name,

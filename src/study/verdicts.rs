@@ -235,6 +235,14 @@ impl<'a> Cases<'a> {
     }
 }
 
+/// `--steady`: recirculation keeps the silo full, so no case has a snapshot at 40 %
+/// discharged and finding 1 is not evaluated; say that rather than "the run was too short".
+pub(super) fn note_steady_v_shape(finding: &mut Finding) {
+    if finding.verdict == Verdict::NotEvaluated {
+        finding.note = "Steady mode (`--steady`): the silo is kept full by recirculation, so there is no snapshot of the draining bed; the V shape is judged by the draining discharge (the default mode).".into();
+    }
+}
+
 /// The paper's findings, judged from the cases' numbers (a pure function), one judge per
 /// finding.
 pub fn verdicts(cases: &[CaseResult]) -> Vec<Finding> {

@@ -75,6 +75,7 @@ pub fn case(
         v_frames: frames(20.0, 1.0),
         fill_top_m: 0.45,
         case_wall_seconds: 1.0,
+        steady_settling_s: None,
     }
 }
 
