@@ -35,6 +35,10 @@ pub struct BenchResult {
     pub build_bytes_per_particle: Option<Real>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bytes_per_particle: Option<Real>,
+    /// Cylindrical case: what the arrays hold after the timed steps (their capacities), by
+    /// item, bytes per particle.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub memory_budget: Vec<(String, Real)>,
 }
 
 /// The lines `silo-dem bench` prints for one case: speed and neighbour counts, the memory
@@ -61,6 +65,13 @@ impl std::fmt::Display for BenchResult {
                 "\n    memory: {bytes:.0} bytes per particle after the warm-up ({:.0} after the build), from VmRSS",
                 self.build_bytes_per_particle.unwrap_or(0.0)
             )?;
+        }
+        if !self.memory_budget.is_empty() {
+            let total: Real = self.memory_budget.iter().map(|item| item.1).sum();
+            write!(f, "\n    arrays: {total:.0} bytes per particle:")?;
+            for (item, bytes) in &self.memory_budget {
+                write!(f, "\n    {item:>34}: {bytes:6.1}")?;
+            }
         }
         let total = self
             .stage_seconds
@@ -109,6 +120,7 @@ fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, Sil
             .collect(),
         build_bytes_per_particle: None,
         bytes_per_particle: None,
+        memory_budget: Vec::new(),
     })
 }
 
@@ -158,6 +170,12 @@ pub fn cylinder(
     )?;
     result.build_bytes_per_particle = per(built);
     result.bytes_per_particle = per(warm);
+    result.memory_budget = silo
+        .world
+        .memory_budget()
+        .into_iter()
+        .map(|(item, bytes)| (item.to_string(), bytes as Real / n))
+        .collect();
     Ok(result)
 }
 
@@ -279,6 +297,7 @@ mod tests {
             stage_seconds: vec![("forces".into(), 3.0), ("integrate".into(), 1.0)],
             build_bytes_per_particle: None,
             bytes_per_particle: None,
+            memory_budget: Vec::new(),
         };
         let text = case.to_string();
         let lines: Vec<&str> = text.lines().collect();
@@ -296,5 +315,12 @@ mod tests {
             text.lines().nth(1),
             Some("    memory: 500 bytes per particle after the warm-up (400 after the build), from VmRSS")
         );
+        case.memory_budget = vec![("particle arrays".into(), 168.0), ("pairs".into(), 100.04)];
+        let text = case.to_string();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[2], "    arrays: 268 bytes per particle:");
+        assert_eq!(lines[3], "                       particle arrays:  168.0");
+        assert_eq!(lines[4], "                                 pairs:  100.0");
+        assert_eq!(lines[5], "              forces:  75.0 %");
     }
 }

@@ -10,9 +10,9 @@ use crate::particles::ParticleSet;
 use crate::walls::WallSet;
 
 /// Walls within reach of one particle at once. The silos need at most three (a sphere in the
-/// corner between the hopper, the plug and the insert; a box corner has three walls too); each
-/// slot costs 64 bytes per particle, so four keep memory under 1 KiB per particle. More are
-/// refused with an error that names the particle and the capacity.
+/// corner between the hopper, the plug and the insert; a box corner has three walls too). The
+/// candidates are listed compactly (only particles near a wall have any), so the bound costs
+/// no memory; more are refused with an error that names the particle and the capacity.
 pub const MAX_WALL_CONTACTS: usize = 4;
 
 /// Particles per force block: an eighth of the particles, within these bounds (see
@@ -65,8 +65,10 @@ pub struct ContactSet {
     /// deferred_of[deferred_offsets[i]..deferred_offsets[i + 1]], ascending.
     pub deferred_offsets: Vec<u32>,
     pub deferred_of: Vec<u32>,
-    /// Wall candidates, MAX_WALL_CONTACTS per particle; `wall_count[i]` of them are used.
+    /// Wall candidates of particle i (at most MAX_WALL_CONTACTS):
+    /// wall_contacts[wall_offsets[i]..wall_offsets[i + 1]], `wall_count[i]` of them.
     pub wall_count: Vec<u8>,
+    pub wall_offsets: Vec<u32>,
     pub wall_contacts: Vec<WallContact>,
     /// Positions at the last rebuild.
     pub reference_position: Vec<Vector3>,
@@ -90,10 +92,16 @@ pub struct NeighborScratch {
     cell_start: Vec<u32>,
     cell_particles: Vec<u32>,
     particle_cell: Vec<u32>,
-    old_first: Vec<u32>,
-    old_second: Vec<u32>,
-    old_spring: Vec<Vector3>,
-    old_offsets: Vec<u32>,
+    /// The springs that were not zero before the rebuild (the only history a new list can
+    /// inherit), by first particle: (history_second[h], history_spring[h]) for h in
+    /// history_offsets[i]..history_offsets[i + 1], ascending in second. Touching pairs are a
+    /// fraction of the listed ones, so this costs less than a second copy of the lists.
+    history_second: Vec<u32>,
+    history_spring: Vec<Vector3>,
+    history_offsets: Vec<u32>,
+    /// The wall candidates before the rebuild (their springs are carried by wall id).
+    old_wall_offsets: Vec<u32>,
+    old_wall_contacts: Vec<WallContact>,
 }
 
 impl ContactSet {
@@ -177,12 +185,12 @@ impl ContactSet {
         step: u64,
     ) -> Result<(), StepError> {
         let n = particles.len();
-        let had_history = self.set_aside_pairs(n, scratch);
+        let had_history = self.keep_history(n, scratch);
         let grid = CellGrid::cover(particles, self.skin, planar);
         scratch.bin(particles, &grid);
         self.list_pairs(particles, &grid, scratch, had_history);
         self.number_deferred_pairs(n, &mut scratch.particle_cell);
-        self.list_wall_candidates(particles, walls, had_history, step)?;
+        self.list_wall_candidates(particles, walls, had_history, step, scratch)?;
 
         self.reference_position.clear();
         self.reference_position
@@ -193,18 +201,63 @@ impl ContactSet {
         Ok(())
     }
 
-    /// Moves the pair lists into the scratch (their springs are carried over from there) and
-    /// empties them; true when the old lists belong to the same particles.
-    fn set_aside_pairs(&mut self, n: usize, scratch: &mut NeighborScratch) -> bool {
-        std::mem::swap(&mut self.first, &mut scratch.old_first);
-        std::mem::swap(&mut self.second, &mut scratch.old_second);
-        std::mem::swap(&mut self.spring, &mut scratch.old_spring);
-        std::mem::swap(&mut self.first_offsets, &mut scratch.old_offsets);
+    /// Bytes the lists hold (their capacity), by item, for the memory budget.
+    pub fn heap_items(&self) -> [(&'static str, usize); 5] {
+        [
+            (
+                "pair lists (first, second, spring)",
+                heap(&self.first) + heap(&self.second) + heap(&self.spring),
+            ),
+            ("pair offsets", heap(&self.first_offsets)),
+            (
+                "deferred-pair lists",
+                heap(&self.deferred_start) + heap(&self.deferred_offsets) + heap(&self.deferred_of),
+            ),
+            (
+                "wall candidates",
+                heap(&self.wall_count) + heap(&self.wall_offsets) + heap(&self.wall_contacts),
+            ),
+            ("reference positions", heap(&self.reference_position)),
+        ]
+    }
+
+    /// Wall candidates of particle `i`, with their history and last forces.
+    pub fn wall_candidates(&self, i: usize) -> &[WallContact] {
+        &self.wall_contacts[self.wall_offsets[i] as usize..self.wall_offsets[i + 1] as usize]
+    }
+
+    /// Copies the pairs' non-zero springs into the scratch (the new list inherits them from
+    /// there) and empties the pair lists, keeping their capacity; true when the old lists
+    /// belong to the same particles. A spring counts as non-zero by its bits, so a -0.0 is
+    /// carried as it was.
+    fn keep_history(&mut self, n: usize, scratch: &mut NeighborScratch) -> bool {
+        let had_history = self.first_offsets.len() == n + 1;
+        scratch.history_second.clear();
+        scratch.history_spring.clear();
+        scratch.history_offsets.clear();
+        if had_history {
+            for i in 0..n {
+                scratch
+                    .history_offsets
+                    .push(scratch.history_second.len() as u32);
+                let pairs = self.first_offsets[i] as usize..self.first_offsets[i + 1] as usize;
+                for k in pairs {
+                    let spring = self.spring[k];
+                    if spring.iter().any(|c| c.to_bits() != 0) {
+                        scratch.history_second.push(self.second[k]);
+                        scratch.history_spring.push(spring);
+                    }
+                }
+            }
+            scratch
+                .history_offsets
+                .push(scratch.history_second.len() as u32);
+        }
         self.first.clear();
         self.second.clear();
         self.spring.clear();
         self.first_offsets.clear();
-        scratch.old_offsets.len() == n + 1
+        had_history
     }
 
     /// Lists the pairs (i, j > i) closer than their radii plus the skin from the binned
@@ -258,17 +311,17 @@ impl ContactSet {
             self.second[start..].sort_unstable();
             // Carry the springs of pairs that persist (both lists sorted by second).
             let mut old = if had_history {
-                scratch.old_offsets[i] as usize..scratch.old_offsets[i + 1] as usize
+                scratch.history_offsets[i] as usize..scratch.history_offsets[i + 1] as usize
             } else {
                 0..0
             };
             for k in start..self.second.len() {
                 let j = self.second[k];
-                while old.start < old.end && scratch.old_second[old.start] < j {
+                while old.start < old.end && scratch.history_second[old.start] < j {
                     old.start += 1;
                 }
-                let carried = if old.start < old.end && scratch.old_second[old.start] == j {
-                    scratch.old_spring[old.start]
+                let carried = if old.start < old.end && scratch.history_second[old.start] == j {
+                    scratch.history_spring[old.start]
                 } else {
                     Vector3::zeros()
                 };
@@ -276,40 +329,44 @@ impl ContactSet {
             }
         }
         self.first_offsets.push(self.first.len() as u32);
+        trim_capacity(&mut self.first);
+        trim_capacity(&mut self.second);
+        trim_capacity(&mut self.spring);
     }
 
-    /// Wall candidates, history merged by wall id, in place: each particle's old slots are
-    /// copied aside (at most MAX_WALL_CONTACTS) while its new ones are written, so no second
-    /// copy of the slots is kept (it would be a quarter of the memory per particle).
+    /// Wall candidates, listed compactly, their history carried by wall id from the old
+    /// candidates (moved into the scratch).
     fn list_wall_candidates(
         &mut self,
         particles: &ParticleSet,
         walls: &WallSet,
         had_history: bool,
         step: u64,
+        scratch: &mut NeighborScratch,
     ) -> Result<(), StepError> {
         let n = particles.len();
-        let old_walls = had_history && self.wall_count.len() == n;
-        if !old_walls {
-            self.wall_count.clear();
-            self.wall_count.resize(n, 0);
-            self.wall_contacts.clear();
-            self.wall_contacts
-                .resize(n * MAX_WALL_CONTACTS, WallContact::default());
-        }
+        let old_walls = had_history && self.wall_offsets.len() == n + 1;
+        std::mem::swap(&mut self.wall_offsets, &mut scratch.old_wall_offsets);
+        std::mem::swap(&mut self.wall_contacts, &mut scratch.old_wall_contacts);
+        self.wall_offsets.clear();
+        self.wall_contacts.clear();
+        self.wall_count.clear();
         for i in 0..n {
-            let base = i * MAX_WALL_CONTACTS;
-            let slots = &mut self.wall_contacts[base..base + MAX_WALL_CONTACTS];
-            let mut old = [WallContact::default(); MAX_WALL_CONTACTS];
-            let old_count = self.wall_count[i] as usize;
-            old[..old_count].copy_from_slice(&slots[..old_count]);
-            self.wall_count[i] = 0;
-            if !particles.is_active(i) {
-                continue;
-            }
-            let range = particles.radius[i] + self.skin;
+            self.wall_offsets.push(self.wall_contacts.len() as u32);
+            let old = if old_walls {
+                &scratch.old_wall_contacts
+                    [scratch.old_wall_offsets[i] as usize..scratch.old_wall_offsets[i + 1] as usize]
+            } else {
+                &[]
+            };
             let mut count = 0usize;
-            for (w, wall) in walls.walls.iter().enumerate() {
+            let range = particles.radius[i] + self.skin;
+            let in_reach = if particles.is_active(i) {
+                walls.walls.as_slice()
+            } else {
+                &[]
+            };
+            for (w, wall) in in_reach.iter().enumerate() {
                 if !wall.enabled {
                     continue;
                 }
@@ -321,6 +378,13 @@ impl ContactSet {
                     continue;
                 }
                 if count == MAX_WALL_CONTACTS {
+                    // The lists stay whole (the later particles without candidates); the
+                    // run stops on the error.
+                    self.wall_count.push(count as u8);
+                    self.wall_count.resize(n, 0);
+                    self.wall_offsets
+                        .resize(n + 1, self.wall_contacts.len() as u32);
+                    self.valid = false;
                     return Err(StepError::TooManyWallContacts {
                         step,
                         particle: i,
@@ -331,15 +395,26 @@ impl ContactSet {
                     wall: w as u16,
                     ..WallContact::default()
                 };
-                if let Some(previous) = old[..old_count].iter().find(|c| c.wall == w as u16) {
+                if let Some(previous) = old.iter().find(|c| c.wall == w as u16) {
                     entry.spring = previous.spring;
                 }
-                slots[count] = entry;
+                self.wall_contacts.push(entry);
                 count += 1;
             }
-            self.wall_count[i] = count as u8;
+            self.wall_count.push(count as u8);
         }
+        self.wall_offsets.push(self.wall_contacts.len() as u32);
         Ok(())
+    }
+}
+
+/// Gives back what a list's growth by doubling left unused beyond a few per cent: the pair
+/// lists are the largest arrays after the particles' own, and their length moves little
+/// between rebuilds.
+fn trim_capacity<T>(list: &mut Vec<T>) {
+    let keep = list.len() + list.len() / 32 + 64;
+    if list.capacity() > keep + list.len() / 8 {
+        list.shrink_to(keep);
     }
 }
 
@@ -415,7 +490,32 @@ impl CellGrid {
     }
 }
 
+/// Bytes a vector holds (its capacity).
+pub(crate) fn heap<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}
+
 impl NeighborScratch {
+    /// Bytes the rebuild's scratch holds, by item, for the memory budget.
+    pub fn heap_items(&self) -> [(&'static str, usize); 3] {
+        [
+            (
+                "cell grid (rebuild)",
+                heap(&self.cell_start) + heap(&self.cell_particles) + heap(&self.particle_cell),
+            ),
+            (
+                "spring history (rebuild)",
+                heap(&self.history_second)
+                    + heap(&self.history_spring)
+                    + heap(&self.history_offsets),
+            ),
+            (
+                "old wall candidates (rebuild)",
+                heap(&self.old_wall_offsets) + heap(&self.old_wall_contacts),
+            ),
+        ]
+    }
+
     /// Sorts the active particles into the grid's cells (counting sort): the particles of
     /// cell c are cell_particles[cell_start[c]..cell_start[c + 1]], in index order.
     fn bin(&mut self, particles: &ParticleSet, grid: &CellGrid) {

@@ -54,6 +54,27 @@ impl ParticleSet {
         Self::default()
     }
 
+    /// Room for `n` spheres in every array: the set is filled once to its final size, and
+    /// growth by doubling would leave up to half of each array unused.
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            position: Vec::with_capacity(n),
+            velocity: Vec::with_capacity(n),
+            angular_velocity: Vec::with_capacity(n),
+            force: Vec::with_capacity(n),
+            torque: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+            mass: Vec::with_capacity(n),
+            inverse_mass: Vec::with_capacity(n),
+            moment_of_inertia: Vec::with_capacity(n),
+            inverse_inertia: Vec::with_capacity(n),
+            material: Vec::with_capacity(n),
+            tag: Vec::with_capacity(n),
+            layer: Vec::with_capacity(n),
+            flags: Vec::with_capacity(n),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.position.len()
     }
@@ -124,6 +145,27 @@ impl ParticleSet {
                     + 0.5 * self.moment_of_inertia[i] * self.angular_velocity[i].norm_squared()
             })
             .sum()
+    }
+
+    /// Bytes the arrays hold (their capacity), for the memory budget.
+    pub fn heap_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        bytes(&self.position)
+            + bytes(&self.velocity)
+            + bytes(&self.angular_velocity)
+            + bytes(&self.force)
+            + bytes(&self.torque)
+            + bytes(&self.radius)
+            + bytes(&self.mass)
+            + bytes(&self.inverse_mass)
+            + bytes(&self.moment_of_inertia)
+            + bytes(&self.inverse_inertia)
+            + bytes(&self.material)
+            + bytes(&self.tag)
+            + bytes(&self.layer)
+            + bytes(&self.flags)
     }
 
     pub fn max_radius(&self) -> Real {

@@ -149,8 +149,7 @@ fn hopper_ring_sector_pressures_are_rotationally_symmetric() {
     let contacts = &silo.world.contacts;
     let mut per_segment = vec![Vec::new(); 8];
     for i in 0..silo.world.particles.len() {
-        let base = i * silo_dem::neighbors::MAX_WALL_CONTACTS;
-        for c in &contacts.wall_contacts[base..base + contacts.wall_count[i] as usize] {
+        for c in contacts.wall_candidates(i) {
             if c.wall == hopper && c.in_contact {
                 per_segment[c.segment as usize].push(c.normal_force);
             }

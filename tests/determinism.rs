@@ -163,7 +163,7 @@ fn checkpoint_round_trip_is_bitwise() {
     .unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
     assert!(err.contains("format 1"), "{err}");
-    assert!(err.contains("reads format 4"), "{err}");
+    assert!(err.contains("reads format 5"), "{err}");
     // And so is one of format 2 (pairs listed by their second particle).
     std::fs::write(&old, b"SILODEM2 and then pairs by second particle").unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
@@ -172,6 +172,10 @@ fn checkpoint_round_trip_is_bitwise() {
     std::fs::write(&old, b"SILODEM3 and then planar springs as vectors").unwrap();
     let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
     assert!(err.contains("format 3"), "{err}");
+    // And one of format 4 (four wall slots per particle).
+    std::fs::write(&old, b"SILODEM4 and then four wall slots per particle").unwrap();
+    let err = World::load_checkpoint(&old, 1).unwrap_err().to_string();
+    assert!(err.contains("format 4"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

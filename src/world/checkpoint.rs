@@ -5,11 +5,11 @@ use crate::error::{CheckpointError, StepError};
 
 use super::{Pipeline, World};
 
-/// Format 4: a planar pair's spring is its signed length along the tangent (format 3 kept it
-/// as a vector; format 2 listed pairs by second particle; format 1 had six wall-contact slots
-/// per particle).
-const CHECKPOINT_FORMAT: u8 = 4;
-const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM4";
+/// Format 5: wall candidates listed compactly, by offsets per particle (format 4 kept four
+/// slots per particle; format 3 kept a planar pair's spring as a vector; format 2 listed pairs
+/// by second particle; format 1 had six wall-contact slots per particle).
+const CHECKPOINT_FORMAT: u8 = 5;
+const CHECKPOINT_MAGIC: &[u8; 8] = b"SILODEM5";
 
 impl World {
     /// Writes the state of a run stopped as unstable to the failure directory, and names the

@@ -641,6 +641,25 @@ impl World {
         self.pipeline.timings = StageTimings::default();
     }
 
+    /// Bytes held by the particle arrays, the contact lists and the step's scratch (their
+    /// capacities), by item: where the memory per particle goes.
+    pub fn memory_budget(&self) -> Vec<(&'static str, usize)> {
+        use crate::neighbors::heap;
+        let p = &self.pipeline;
+        let mut items = vec![("particle arrays", self.particles.heap_bytes())];
+        items.extend(self.contacts.heap_items());
+        items.extend(p.neighbor_scratch.heap_items());
+        items.push((
+            "deferred halves",
+            heap(&p.deferred) + heap(&p.planar_deferred),
+        ));
+        items.push((
+            "overlaps and wall tally",
+            heap(&p.health) + heap(&p.wall_tally.normal_force) + heap(&p.wall_tally.force),
+        ));
+        items
+    }
+
     pub fn threads(&self) -> usize {
         self.pipeline.threads()
     }

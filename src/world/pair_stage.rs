@@ -5,7 +5,7 @@
 use crate::contact::{self, ContactKinematics, ContactVector, Space, Space3};
 use crate::materials::MaterialTable;
 use crate::math::{larger, Real, Vector3};
-use crate::neighbors::{ContactSet, WallContact, MAX_WALL_CONTACTS};
+use crate::neighbors::{ContactSet, WallContact};
 use crate::parallel::{for_each_block, Blocks, WorkerPool};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
@@ -213,13 +213,14 @@ pub(super) struct PairBlock<'a, S: Space> {
     pub(super) worst_overlap: &'a mut [Real],
     pub(super) springs: &'a mut [Vector3],
     pub(super) deferred: &'a mut [DeferredHalf<S>],
-    /// MAX_WALL_CONTACTS slots per particle.
+    /// The block's wall candidates, particle after particle (`wall_count` each).
     pub(super) wall_slots: &'a mut [WallContact],
     /// Per block, each wall segment's normal force and force from this block's particles.
     pub(super) tally: SegmentTally<'a>,
     pub(super) block_size: usize,
     pub(super) first_offsets: &'a [u32],
     pub(super) deferred_start: &'a [u32],
+    pub(super) wall_offsets: &'a [u32],
 }
 
 /// Wall-segment sums of some blocks, `segments` entries per block.
@@ -242,9 +243,9 @@ impl<S: Space> Blocks for PairBlock<'_, S> {
             .split_at_mut(particle - self.first_particle);
         let (springs, springs_rest) = self.springs.split_at_mut(pair - self.first_pair);
         let (halves, halves_rest) = self.deferred.split_at_mut(deferred - self.first_deferred);
-        let (slots, slots_rest) = self
-            .wall_slots
-            .split_at_mut((particle - self.first_particle) * MAX_WALL_CONTACTS);
+        let (slots, slots_rest) = self.wall_slots.split_at_mut(
+            (self.wall_offsets[particle] - self.wall_offsets[self.first_particle]) as usize,
+        );
         let segments = self.tally.segments;
         let tally_cut = (block - self.first_block) * segments;
         let (normal, normal_rest) = self.tally.normal_force.split_at_mut(tally_cut);
@@ -386,6 +387,7 @@ impl<'a> ForceStage<'a> {
                 block_size: layout.block_size,
                 first_offsets: layout.first_offsets,
                 deferred_start: layout.deferred_start,
+                wall_offsets: layout.wall_offsets,
             };
             let shared = inputs!();
             for_each_block(true, 0..block_count, blocks, &|_, block: PairBlock<S>| {
@@ -421,6 +423,7 @@ impl<'a> ForceStage<'a> {
                 block_size: layout.block_size,
                 first_offsets: layout.first_offsets,
                 deferred_start: layout.deferred_start,
+                wall_offsets: layout.wall_offsets,
             };
             self.block_pass(&inputs!(), part);
             let finish = FinalizeInputs {
@@ -548,13 +551,16 @@ impl<'a> ForceStage<'a> {
         );
         segment_normal.fill(0.0);
         segment_force.fill(Vector3::zeros());
+        let mut next_slot = 0;
         for a in 0..len {
             let i = first_particle + a;
             let count = wall_count[i] as usize;
+            let slots = next_slot..next_slot + count;
+            next_slot = slots.end;
             if count == 0 || state[i] & flags::ACTIVE == 0 {
                 continue;
             }
-            for slot in &mut wall_slots[a * MAX_WALL_CONTACTS..][..count] {
+            for slot in &mut wall_slots[slots] {
                 let Some((result, overlap, torque_on_particle)) =
                     inputs.wall_contact(i, walls, materials, slot, dt)
                 else {

@@ -11,7 +11,7 @@ use crate::contact::{Planar, Space, Space3};
 #[cfg(feature = "parallel")]
 use crate::integrator;
 use crate::math::{Real, Vector3};
-use crate::neighbors::{ContactSet, WallContact, MAX_WALL_CONTACTS};
+use crate::neighbors::{ContactSet, WallContact};
 #[cfg(feature = "parallel")]
 use crate::parallel::{team, SharedMut, TeamScratch};
 use crate::particles::ParticleSet;
@@ -257,6 +257,7 @@ impl<'a, S: Space> TeamViews<'a, S> {
                 block_size: layout.block_size,
                 first_offsets: layout.first_offsets,
                 deferred_start: layout.deferred_start,
+                wall_offsets: layout.wall_offsets,
             }
         };
         stage.block_pass(&shared, part);
@@ -350,10 +351,11 @@ impl<'a> StageArrays<'a> {
                 block_size: contacts.block_size.max(1),
                 first_offsets: &contacts.first_offsets,
                 deferred_start: &contacts.deferred_start,
+                wall_offsets: &contacts.wall_offsets,
                 segments: tally.segments,
             },
             wall_count: &contacts.wall_count[..n],
-            wall_contacts: &mut contacts.wall_contacts[..n * MAX_WALL_CONTACTS],
+            wall_contacts: &mut contacts.wall_contacts,
             reference: &reference[..if reference.len() == n { n } else { 0 }],
             segment_start: &tally.segment_start,
             tally_normal: &mut tally.normal_force,
@@ -379,6 +381,7 @@ pub(super) struct BlockLayout<'a> {
     pub(super) block_size: usize,
     pub(super) first_offsets: &'a [u32],
     pub(super) deferred_start: &'a [u32],
+    pub(super) wall_offsets: &'a [u32],
     pub(super) segments: usize,
 }
 
@@ -389,7 +392,7 @@ impl BlockLayout<'_> {
         BlockSpan {
             pairs: self.first_offsets[p.start] as usize..self.first_offsets[p.end] as usize,
             deferred: self.deferred_start[b] as usize..self.deferred_start[b + 1] as usize,
-            wall_slots: p.start * MAX_WALL_CONTACTS..p.end * MAX_WALL_CONTACTS,
+            wall_slots: self.wall_offsets[p.start] as usize..self.wall_offsets[p.end] as usize,
             tally: b * self.segments..(b + 1) * self.segments,
             particles: p,
         }

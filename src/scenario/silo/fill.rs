@@ -91,7 +91,7 @@ impl Silo {
         // numbers, so most pairs fall in one force block and the particle data they touch sits
         // together in memory (layer by layer, a layer's ~2,000 sites apart, they would not).
         sites.sort_by_key(|site| morton_key(site.3));
-        let mut particles = ParticleSet::new();
+        let mut particles = ParticleSet::with_capacity(sites.len());
         for (k, (x, y, z, _)) in sites.into_iter().enumerate() {
             let mut jit = || (next_random(&mut rng) - 0.5) * 2.0 * jitter;
             let (dx, dy, dz) = (jit(), jit(), jit());
@@ -238,7 +238,8 @@ impl Silo {
                 "height": config.fill.settle_height_tolerance, "force": config.fill.settle_wall_force_tolerance,
                 "damping": config.fill.settle_damping_per_s, "layers": config.fill.colour_layers },
             // 8: settled until the bed stops compacting (issue #20), the settling record kept.
-            "pressure": config.pressure, "seed": config.seed, "version": 8,
+            // 9: wall candidates listed compactly (a cache of 8 does not read as this layout).
+            "pressure": config.pressure, "seed": config.seed, "version": 9,
         });
         // FNV-1a 64 over the canonical JSON text.
         let text = shaping.to_string();
