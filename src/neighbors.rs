@@ -553,3 +553,115 @@ impl NeighborScratch {
         self.cell_start[0] = 0;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::vec3;
+    use crate::particles::ParticleSpec;
+    use crate::walls::{Rectangle, Wall, WallGeometry};
+
+    fn sphere(x: Real, z: Real) -> ParticleSpec {
+        ParticleSpec {
+            position: vec3(x, 0.5, z),
+            velocity: Vector3::zeros(),
+            radius: 0.003,
+            density: 1000.0,
+            material: 0,
+            layer: 0,
+        }
+    }
+
+    /// `copies` floors at z = 0 over the unit square.
+    fn floors(copies: usize) -> WallSet {
+        let mut walls = WallSet::new();
+        for k in 0..copies {
+            walls.add(Wall::new(
+                format!("floor{k}"),
+                WallGeometry::Rectangle(Rectangle::new(
+                    Vector3::zeros(),
+                    Vector3::x(),
+                    1.0,
+                    Vector3::y(),
+                    1.0,
+                    1,
+                )),
+                0,
+            ));
+        }
+        walls
+    }
+
+    #[test]
+    fn springs_of_pairs_and_walls_survive_a_rebuild_in_the_compact_lists() {
+        let mut particles = ParticleSet::new();
+        // 0 and 1 touch each other and the floor; 2 is far from both.
+        particles.add(sphere(0.5, 0.0029));
+        particles.add(sphere(0.5059, 0.0029));
+        particles.add(sphere(0.2, 0.5));
+        let walls = floors(1);
+        let mut contacts = ContactSet::new(0.001);
+        let mut scratch = NeighborScratch::default();
+        contacts
+            .rebuild(&particles, &walls, false, &mut scratch, 0)
+            .unwrap();
+        assert_eq!(
+            (contacts.first.clone(), contacts.second.clone()),
+            (vec![0], vec![1])
+        );
+        assert_eq!(contacts.wall_offsets, vec![0, 1, 2, 2]);
+        assert!(contacts.wall_candidates(2).is_empty());
+        contacts.spring[0] = vec3(1e-6, -0.0, 2e-6);
+        contacts.wall_contacts[1].spring = vec3(3e-6, 0.0, 0.0);
+        contacts
+            .rebuild(&particles, &walls, false, &mut scratch, 1)
+            .unwrap();
+        assert_eq!(
+            contacts.spring[0].map(Real::to_bits),
+            vec3(1e-6, -0.0, 2e-6).map(Real::to_bits)
+        );
+        assert_eq!(contacts.wall_candidates(0)[0].spring, Vector3::zeros());
+        assert_eq!(contacts.wall_candidates(1)[0].spring, vec3(3e-6, 0.0, 0.0));
+        // A pair that separates beyond the skin loses its spring; back in reach it starts at 0.
+        particles.position[1].x = 0.6;
+        contacts
+            .rebuild(&particles, &walls, false, &mut scratch, 2)
+            .unwrap();
+        assert_eq!(contacts.pair_count(), 0);
+        particles.position[1].x = 0.5059;
+        contacts
+            .rebuild(&particles, &walls, false, &mut scratch, 3)
+            .unwrap();
+        assert_eq!(contacts.spring, vec![Vector3::zeros()]);
+        assert_eq!(contacts.wall_candidates(1)[0].spring, vec3(3e-6, 0.0, 0.0));
+    }
+
+    #[test]
+    fn more_walls_in_reach_than_the_bound_are_refused_and_the_lists_stay_whole() {
+        let mut particles = ParticleSet::new();
+        particles.add(sphere(0.2, 0.5));
+        particles.add(sphere(0.5, 0.0029));
+        particles.add(sphere(0.8, 0.5));
+        let mut contacts = ContactSet::new(0.001);
+        let err = contacts
+            .rebuild(
+                &particles,
+                &floors(MAX_WALL_CONTACTS + 1),
+                false,
+                &mut NeighborScratch::default(),
+                7,
+            )
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            StepError::TooManyWallContacts {
+                step: 7,
+                particle: 1,
+                capacity: MAX_WALL_CONTACTS
+            }
+        ));
+        assert_eq!(contacts.wall_offsets.len(), 4);
+        assert_eq!(contacts.wall_count, vec![0, MAX_WALL_CONTACTS as u8, 0]);
+        assert_eq!(contacts.wall_candidates(1).len(), MAX_WALL_CONTACTS);
+    }
+}
