@@ -230,6 +230,31 @@ fn steady_text(study: &StudyResult, w: SteadyWindow, n: u64) -> String {
     )
 }
 
+/// The mean normal pressure per hopper segment, one row per case.
+fn segment_table(s: &mut String, cases: &[CaseResult], segments: usize) {
+    s.push_str(
+        "\nMean normal pressure per hopper segment (Pa, both walls), s1 at the outlet:\n\n| case |",
+    );
+    for k in 1..=segments {
+        s.push_str(&format!(" s{k} |"));
+    }
+    s.push_str("\n|---|");
+    for _ in 0..segments {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    for c in cases {
+        s.push_str(&format!("| {} |", c.name));
+        for (k, p) in c.segment_pressure_pa.iter().enumerate() {
+            match c.segment_pressure_se_pa.get(k) {
+                Some(e) => s.push_str(&format!(" {p:.1} ± {e:.1} |")),
+                None => s.push_str(&format!(" {p:.1} |")),
+            }
+        }
+        s.push('\n');
+    }
+}
+
 /// `REPORT.md` from the study's numbers.
 pub fn report_markdown(study: &StudyResult) -> String {
     let mut s = String::new();
@@ -314,27 +339,7 @@ pub fn report_markdown(study: &StudyResult) -> String {
                 .map_or(String::new(), |e| format!(" ± {e:.1}")),
         ));
     }
-    s.push_str(
-        "\nMean normal pressure per hopper segment (Pa, both walls), s1 at the outlet:\n\n| case |",
-    );
-    for k in 1..=segments {
-        s.push_str(&format!(" s{k} |"));
-    }
-    s.push_str("\n|---|");
-    for _ in 0..segments {
-        s.push_str("---|");
-    }
-    s.push('\n');
-    for c in cases {
-        s.push_str(&format!("| {} |", c.name));
-        for (k, p) in c.segment_pressure_pa.iter().enumerate() {
-            match c.segment_pressure_se_pa.get(k) {
-                Some(e) => s.push_str(&format!(" {p:.1} ± {e:.1} |")),
-                None => s.push_str(&format!(" {p:.1} |")),
-            }
-        }
-        s.push('\n');
-    }
+    segment_table(&mut s, cases, segments);
     s.push_str("\nRate window per case: ");
     s.push_str(
         &cases

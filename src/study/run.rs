@@ -82,6 +82,37 @@ impl Board {
     }
 }
 
+/// Whether `dir` holds a finished case of this configuration and run mode (a resumed study
+/// skips it).
+fn finished_already(
+    dir: &Path,
+    physics: &Json,
+    (duration, steady): (Option<Real>, Option<SteadyWindow>),
+    quick: bool,
+    who: &str,
+) -> bool {
+    let (Ok(text), true) = (
+        std::fs::read_to_string(dir.join("case.json")),
+        dir.join("summary.json").exists(),
+    ) else {
+        return false;
+    };
+    let Ok(record) = serde_json::from_str::<CaseRecord>(&text) else {
+        return false;
+    };
+    let same = record.physics == *physics
+        && !record.interrupted
+        // A record from before the study's low-speed measure would mix two measures.
+        && record.low_speed_zone.is_some()
+        && record.duration_s == duration
+        && record.quick == quick
+        && record.steady == steady;
+    if !same {
+        log::info!("case {who}: earlier outputs are for another configuration; rerunning");
+    }
+    same
+}
+
 /// Runs one case (or skips it when its outputs match) and returns its record.
 fn run_case(
     index: usize,
@@ -100,32 +131,10 @@ fn run_case(
     };
     let record_path = dir.join("case.json");
     let physics = physics_json(&case.config);
-    if let (Ok(text), true) = (
-        std::fs::read_to_string(&record_path),
-        dir.join("summary.json").exists(),
-    ) {
-        if let Ok(record) = serde_json::from_str::<CaseRecord>(&text) {
-            if record.physics == physics
-                && !record.interrupted
-                // A record from before the study's low-speed measure would mix two measures.
-                && record.low_speed_zone.is_some()
-                && record.duration_s == duration
-                && record.quick == options.quick
-                && record.steady == steady
-            {
-                log::info!(
-                    "case {} ({}/{total}): done already, skipped",
-                    who,
-                    index + 1
-                );
-                board.fraction.lock().expect("progress lock")[index] = 1.0;
-                return Ok(());
-            }
-            log::info!(
-                "case {}: earlier outputs are for another configuration; rerunning",
-                who
-            );
-        }
+    if finished_already(&dir, &physics, (duration, steady), options.quick, &who) {
+        log::info!("case {who} ({}/{total}): done already, skipped", index + 1);
+        board.fraction.lock().expect("progress lock")[index] = 1.0;
+        return Ok(());
     }
     let clock = Instant::now();
     let (run_config, removed) = prepare_case(case, &options.out_dir)?;
