@@ -174,17 +174,35 @@ fn the_report_shows_whether_the_low_speed_ordering_depends_on_grid_and_threshold
 #[test]
 fn an_unresolved_finding_says_how_many_seeds_would_resolve_it() {
     let mut cases = paper_like();
-    // θ = 30° 1 Pa below θ = 60° (± 1 Pa each): 0.71 SE, (2 / 0.71)² = 8× the averaging.
+    // θ = 30° 1 Pa below θ = 60° (± 1 Pa each, known errors): 0.71 SE,
+    // (1.96 / 0.71)² = 7.7× the averaging, ≈ 23.05 → 24 seeds.
     set_mean_pressure(by_name(&mut cases, "theta30"), 749.0);
     let f = &verdicts(&cases)[4];
     assert_eq!(f.verdict, Verdict::NotResolved);
-    assert!(f.note.contains("8.0×"), "{}", f.note);
+    assert!(f.note.contains("7.7×"), "{}", f.note);
     assert!(
-        f.note
-            .contains(&format!("≈ {} seeds (now {SEEDS})", 8 * SEEDS)),
+        f.note.contains(&format!("≈ 24 seeds (now {SEEDS})")),
         "{}",
         f.note
     );
+}
+
+#[test]
+fn with_two_seeds_a_seed_spread_needs_students_t_not_two_standard_errors() {
+    // θ = 90° 3 SE below θ = 60° in the low-speed zone (finding 3): resolved with known errors,
+    // not with the one degree of freedom of a two-seed spread (t = 12.7 for each alone, 4.3
+    // for their Welch–Satterthwaite sum).
+    let mut cases = paper_like();
+    let reference = by_name(&mut cases, "theta60_B").low_speed_area_fraction;
+    by_name(&mut cases, "theta90").low_speed_area_fraction = reference - 3.0 * 0.01 * 2f64.sqrt();
+    by_name(&mut cases, "theta30").low_speed_area_fraction = reference + 3.0 * 0.01 * 2f64.sqrt();
+    assert_eq!(verdicts(&cases)[2].verdict, Verdict::Reproduced);
+    for c in cases.iter_mut() {
+        c.seeds = 2;
+        c.se_dof.as_mut().unwrap().low_speed = 1.0;
+    }
+    let f = &verdicts(&cases)[2];
+    assert_eq!(f.verdict, Verdict::NotResolved, "{f:?}");
 }
 
 #[test]

@@ -52,6 +52,9 @@ pub struct VFrame {
     /// Standard error of `depth_m` over the seeds (`None`: one seed).
     #[serde(default)]
     pub depth_se_m: Option<Real>,
+    /// Degrees of freedom of `depth_se_m` (seeds − 1; absent in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_dof: Option<Real>,
     pub interfaces: usize,
 }
 
@@ -166,6 +169,10 @@ pub struct CaseResult {
     /// Independent fills (seeds) behind these numbers.
     #[serde(default = "one_seed")]
     pub seeds: usize,
+    /// Degrees of freedom of the standard errors above, when combined over seeds (absent for
+    /// one seed: the batch means' [`BATCH_DOF`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se_dof: Option<SeDof>,
     /// V-shape proxy per flow-pattern snapshot (0: t = 0, then 20 %, 40 %, ... discharged).
     pub v_frames: Vec<VFrame>,
     pub fill_top_m: Real,
@@ -180,13 +187,33 @@ fn one_seed() -> usize {
     1
 }
 
+/// Degrees of freedom of a batch-means standard error: 4 blocks.
+pub const BATCH_DOF: Real = 3.0;
+
+/// Degrees of freedom of a [`CaseResult`]'s standard errors (Student's t decides a
+/// difference: `significance`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeDof {
+    pub rate: Real,
+    pub pressure: Real,
+    pub segments: Vec<Real>,
+    pub low_speed: Real,
+}
+
 impl CaseResult {
+    /// The degrees of freedom `pick` reads, or one run's batch means'.
+    fn dof(&self, pick: impl Fn(&SeDof) -> Option<Real>) -> Real {
+        self.se_dof.as_ref().and_then(pick).unwrap_or(BATCH_DOF)
+    }
+
     pub fn rate(&self) -> Estimate {
         Estimate::new(self.discharge_rate_particles_per_s, self.discharge_rate_se)
+            .with_dof(self.dof(|d| Some(d.rate)))
     }
 
     pub fn mean_pressure(&self) -> Estimate {
         Estimate::new(self.mean_pressure_pa(), self.mean_pressure_se_pa)
+            .with_dof(self.dof(|d| Some(d.pressure)))
     }
 
     /// Segment k (0-based, s1 at the outlet) with its standard error.
@@ -198,13 +225,16 @@ impl CaseResult {
                 .unwrap_or(Real::NAN),
             self.segment_pressure_se_pa.get(k).copied(),
         )
+        .with_dof(self.dof(|d| d.segments.get(k).copied()))
     }
 
+    /// The low-speed zone: its error comes from the seeds only (seeds − 1 degrees of freedom).
     pub fn low_speed(&self) -> Estimate {
         Estimate::new(
             self.low_speed_area_fraction,
             self.low_speed_area_fraction_se,
         )
+        .with_dof(self.dof(|d| Some(d.low_speed)))
     }
 
     /// 1-based segment of the highest mean pressure.
@@ -342,6 +372,7 @@ pub fn read_case(dir: &Path) -> Result<CaseResult, StudyError> {
         segment_pressure_se_pa: errors.segments,
         mean_pressure_se_pa: errors.mean_pressure,
         seeds: 1,
+        se_dof: None,
         v_frames: record.v_frames.clone(),
         fill_top_m: num(&summary["fill_top_m"]),
         case_wall_seconds: record.case_wall_seconds,

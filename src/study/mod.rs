@@ -40,7 +40,9 @@ use crate::simulate::SimulateError;
 pub use cases::{load_cases, CaseSpec};
 pub use install::{install_insert, shared_fill_config};
 pub use low_speed_zone::{LowSpeedSampler, LowSpeedZone};
-pub use measure::{beverloo_rate, read_case, v_depth, CaseRecord, CaseResult, VFrame};
+pub use measure::{
+    beverloo_rate, read_case, v_depth, CaseRecord, CaseResult, SeDof, VFrame, BATCH_DOF,
+};
 pub use replicates::{combine_seeds, seed_runs, SeedRun, DEFAULT_SEEDS, MAX_SEEDS};
 pub use report::{report_markdown, FIGURES};
 pub use run::{default_jobs, run_paper_study, StudyOptions, StudyResult, MAX_BASE_SEED};

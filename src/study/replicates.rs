@@ -13,7 +13,7 @@ use crate::math::Real;
 
 use super::low_speed_zone::LowSpeedZone;
 use super::significance::{combine, Estimate};
-use super::{CaseResult, CaseSpec, VFrame};
+use super::{CaseResult, CaseSpec, SeDof, VFrame};
 
 /// `--seeds` when not given: two fills per case keep the full study near 40 min on 2 cores
 /// (one seed took 17–25 min); see `docs/study-statistics.md`.
@@ -106,12 +106,7 @@ pub fn combine_seeds(per_seed: &[CaseResult]) -> Option<CaseResult> {
             .map(|c| c.mean_pressure())
             .collect::<Vec<_>>(),
     );
-    let low = combine(
-        &per_seed
-            .iter()
-            .map(|c| Estimate::new(c.low_speed_area_fraction, c.low_speed_area_fraction_se))
-            .collect::<Vec<_>>(),
-    );
+    let low = combine(&per_seed.iter().map(|c| c.low_speed()).collect::<Vec<_>>());
     let segments = per_seed
         .iter()
         .map(|c| c.segment_pressure_pa.len())
@@ -133,6 +128,7 @@ pub fn combine_seeds(per_seed: &[CaseResult]) -> Option<CaseResult> {
                 label: first.v_frames[k].label.clone(),
                 depth_m: depth.map(|d| d.mean),
                 depth_se_m: depth.and_then(|d| d.se),
+                depth_dof: depth.and_then(|d| d.se.map(|_| d.dof)),
                 interfaces: per_seed
                     .iter()
                     .map(|c| c.v_frames[k].interfaces)
@@ -173,6 +169,12 @@ pub fn combine_seeds(per_seed: &[CaseResult]) -> Option<CaseResult> {
         // The mean of the segment means is the mean of the seeds' wall means.
         mean_pressure_se_pa: pressure.se,
         seeds: n,
+        se_dof: Some(SeDof {
+            rate: rate.dof,
+            pressure: pressure.dof,
+            segments: segment.iter().map(|e| e.dof).collect(),
+            low_speed: low.dof,
+        }),
         v_frames,
         fill_top_m: mean(per_seed.iter().map(|c| c.fill_top_m)),
         case_wall_seconds: per_seed.iter().map(|c| c.case_wall_seconds).sum(),

@@ -351,7 +351,7 @@ pub fn report_markdown(study: &StudyResult) -> String {
     s.push_str(".\n\n");
     low_speed_sensitivity(&mut s, cases);
     s.push_str("## The paper's findings\n\n");
-    s.push_str(&format!("Each finding is a claim about means of the cases, decided by the test stated under it: **reproduced** when every difference the claim needs is resolved ({}), **contradicted** when one is resolved the other way, **not resolved** when the noise hides it (with the averaging that would resolve it, from the measured variance). Standard errors: batch means (4 blocks of the rate window) inside a run, and the spread of the seeds when there are several (`--seeds`).\n\n", "difference > 2 standard errors of the difference, or for finding 2 an equivalence test with a stated margin"));
+    s.push_str(&format!("Each finding is a claim about means of the cases, decided by the test stated under it: **reproduced** when every difference the claim needs is resolved ({}), **contradicted** when one is resolved the other way, **not resolved** when the noise hides it (with the averaging that would resolve it, from the measured variance). Standard errors: batch means (4 blocks of the rate window, 3 degrees of freedom) inside a run, and the spread of the seeds when there are several (`--seeds`, seeds − 1 degrees of freedom).\n\n", "difference > t standard errors of the difference, t Student's 97.5 % quantile for the Welch–Satterthwaite degrees of freedom of the two errors (12.7 for one, 1.96 for many: a seed spread of two seeds has one), or for finding 2 an equivalence test with a stated margin"));
     for (k, f) in study.findings.iter().enumerate() {
         s.push_str(&format!(
             "{}. **{}** — **{}**.  \n   Evidence: {}.",

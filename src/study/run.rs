@@ -170,6 +170,7 @@ fn run_case(
                 label: frame.label.clone(),
                 depth_m: depth,
                 depth_se_m: None,
+                depth_dof: None,
                 interfaces,
             });
         }

@@ -1,38 +1,91 @@
-//! The statistical tests behind the verdicts: a measured mean with its standard error, an
-//! ordering claim tested pair by pair (resolved when the difference exceeds
-//! [`RESOLVING_Z`] standard errors), an equivalence claim tested against a stated margin, and
+//! The statistical tests behind the verdicts: a measured mean with its standard error and the
+//! degrees of freedom of that error, an ordering claim tested pair by pair (resolved when the
+//! difference exceeds Student's t at 95 % two-sided, with Welch–Satterthwaite degrees of
+//! freedom, times its standard error), an equivalence claim tested against a stated margin, and
 //! for an unresolved claim the extra averaging that would resolve it from the measured
 //! variance (standard errors shrink as 1/√(seeds × simulated seconds)).
+//!
+//! Why t and not a fixed 2 SE: with two seeds a seed-to-seed standard error has one degree of
+//! freedom, and two full studies with base seeds 1 and 101 (2026-12-16) called the low-speed
+//! orderings resolved in opposite ways at 2 SE (docs/study-statistics.md).
 
 use crate::math::Real;
 
-/// A difference is resolved when it exceeds this many standard errors of the difference
-/// (≈ 95 % two-sided under a normal approximation; with few seeds the seed-to-seed standard
-/// error is itself uncertain, so this is weaker than a t-test at 95 %).
-pub const RESOLVING_Z: Real = 2.0;
+/// The resolving threshold for many degrees of freedom (the normal 97.5 % quantile).
+pub const RESOLVING_Z: Real = 1.959_964;
+
+/// Student's t, 97.5 % quantile, for 1 … 30 degrees of freedom.
+const T_975: [Real; 30] = [
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+    2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+    2.052, 2.048, 2.045, 2.042,
+];
+
+/// Student's t 97.5 % quantile for `dof` degrees of freedom (fractional from
+/// Welch–Satterthwaite: interpolated in 1/dof between the tabulated integers, and between 30
+/// and infinity; below 1 the value at 1).
+pub fn t_975(dof: Real) -> Real {
+    if dof.is_nan() || dof <= 1.0 {
+        return T_975[0];
+    }
+    let lerp = |lo: Real, hi: Real, t_lo: Real, t_hi: Real| {
+        let w = (1.0 / lo - 1.0 / dof) / (1.0 / lo - 1.0 / hi);
+        t_lo + w * (t_hi - t_lo)
+    };
+    if dof >= 30.0 {
+        if dof.is_infinite() {
+            return RESOLVING_Z;
+        }
+        // 1/∞ = 0: w = (1/30 − 1/dof) / (1/30).
+        return lerp(30.0, Real::INFINITY, T_975[29], RESOLVING_Z);
+    }
+    let lo = dof.floor();
+    let hi = lo + 1.0;
+    lerp(lo, hi, T_975[lo as usize - 1], T_975[hi as usize - 1])
+}
 
 /// More averaging than this factor is reported as "not resolvable by averaging".
 const MAX_EFFORT: Real = 1000.0;
 
 /// A measured mean with its standard error (`None`: no estimate, e.g. one seed of a measure
-/// without batch means).
+/// without batch means) and the degrees of freedom of that error (infinite: exact, or known).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
     pub mean: Real,
     pub se: Option<Real>,
+    pub dof: Real,
 }
 
 impl Estimate {
+    /// A mean whose error is treated as known (infinite degrees of freedom); see
+    /// [`Estimate::with_dof`].
     pub fn new(mean: Real, se: Option<Real>) -> Self {
-        Self { mean, se }
+        Self {
+            mean,
+            se,
+            dof: Real::INFINITY,
+        }
+    }
+
+    /// The same estimate with `dof` degrees of freedom in its standard error.
+    pub fn with_dof(self, dof: Real) -> Self {
+        Self { dof, ..self }
     }
 
     /// A stated number (a threshold): no uncertainty.
     pub fn exact(mean: Real) -> Self {
-        Self {
-            mean,
-            se: Some(0.0),
-        }
+        Self::new(mean, Some(0.0))
+    }
+}
+
+/// Welch–Satterthwaite degrees of freedom of a sum of two independent errors.
+fn welch_dof(sa: Real, na: Real, sb: Real, nb: Real) -> Real {
+    let (va, vb) = (sa * sa, sb * sb);
+    let den = va * va / na + vb * vb / nb;
+    if den > 0.0 {
+        (va + vb).powi(2) / den
+    } else {
+        Real::INFINITY
     }
 }
 
@@ -49,22 +102,26 @@ pub enum Outcome {
     },
 }
 
-/// The difference b − a in standard errors (`None` without an error estimate).
-fn z_of(a: Estimate, b: Estimate) -> Option<Real> {
-    let se = (a.se? * a.se? + b.se? * b.se?).sqrt();
+/// The difference b − a in standard errors, and the t threshold for its degrees of freedom
+/// (`None` without an error estimate).
+fn z_of(a: Estimate, b: Estimate) -> Option<(Real, Real)> {
+    let (sa, sb) = (a.se?, b.se?);
+    let se = (sa * sa + sb * sb).sqrt();
     let d = b.mean - a.mean;
-    Some(if se > 0.0 {
+    let z = if se > 0.0 {
         d / se
     } else if d == 0.0 {
         0.0
     } else {
         d.signum() * Real::INFINITY
-    })
+    };
+    Some((z, t_975(welch_dof(sa, a.dof, sb, b.dof))))
 }
 
-/// The averaging factor that turns |z| into [`RESOLVING_Z`].
-fn effort_for(z: Real) -> Option<Real> {
-    let f = (RESOLVING_Z / z.abs()).powi(2);
+/// The averaging factor that turns |z| into the threshold `t` (at today's degrees of freedom:
+/// more seeds also lower t, so this is an upper bound).
+fn effort_for(z: Real, t: Real) -> Option<Real> {
+    let f = (t / z.abs()).powi(2);
     (f.is_finite() && f <= MAX_EFFORT).then_some(f)
 }
 
@@ -72,29 +129,30 @@ fn effort_for(z: Real) -> Option<Real> {
 pub fn less(a: Estimate, b: Estimate) -> Outcome {
     match z_of(a, b) {
         None => Outcome::Unresolved { effort: None },
-        Some(z) if z > RESOLVING_Z => Outcome::Holds,
-        Some(z) if z < -RESOLVING_Z => Outcome::Opposite,
-        Some(z) => Outcome::Unresolved {
-            effort: effort_for(z),
+        Some((z, t)) if z > t => Outcome::Holds,
+        Some((z, t)) if z < -t => Outcome::Opposite,
+        Some((z, t)) => Outcome::Unresolved {
+            effort: effort_for(z, t),
         },
     }
 }
 
-/// The claim |a − b| < margin (two one-sided tests at [`RESOLVING_Z`]): holds when
-/// |a − b| + z·SE < margin, opposite when |a − b| − z·SE > margin.
+/// The claim |a − b| < margin (two one-sided tests at the t threshold): holds when
+/// |a − b| + t·SE < margin, opposite when |a − b| − t·SE > margin.
 pub fn equivalent(a: Estimate, b: Estimate, margin: Real) -> Outcome {
     let (Some(sa), Some(sb)) = (a.se, b.se) else {
         return Outcome::Unresolved { effort: None };
     };
     let se = (sa * sa + sb * sb).sqrt();
+    let t = t_975(welch_dof(sa, a.dof, sb, b.dof));
     let d = (a.mean - b.mean).abs();
-    if d + RESOLVING_Z * se < margin {
+    if d + t * se < margin {
         Outcome::Holds
-    } else if d - RESOLVING_Z * se > margin {
+    } else if d - t * se > margin {
         Outcome::Opposite
     } else if se > 0.0 {
         Outcome::Unresolved {
-            effort: effort_for((d - margin) / se),
+            effort: effort_for((d - margin) / se, t),
         }
     } else {
         Outcome::Unresolved { effort: None }
@@ -144,22 +202,32 @@ pub fn effort_text(effort: Option<Real>, seeds: usize) -> String {
 
 /// Combines the per-seed means and their within-run (batch-means) standard errors into one
 /// estimate. The spread of the seed means holds both sources of noise (the fill and the
-/// flow), so with two seeds or more the standard error is that spread over √N, but never less
-/// than the within-run part alone (√(Σ sᵢ²)/N), which protects against an accidentally small
-/// spread of few seeds. With one seed only the within-run error is known.
+/// flow), so with two seeds or more the standard error is that spread over √N (N − 1 degrees
+/// of freedom), but never less than the within-run part alone (√(Σ sᵢ²)/N, its degrees of
+/// freedom by Welch–Satterthwaite), which protects against an accidentally small spread of few
+/// seeds. With one seed only the within-run error is known.
 pub fn combine(per_seed: &[Estimate]) -> Estimate {
     let n = per_seed.len();
     if n == 0 {
         return Estimate::new(Real::NAN, None);
     }
     let mean = per_seed.iter().map(|e| e.mean).sum::<Real>() / n as Real;
-    let within = per_seed
+    let variances: Option<Vec<(Real, Real)>> = per_seed
         .iter()
-        .map(|e| e.se.map(|s| s * s))
-        .sum::<Option<Real>>()
-        .map(|s| s.sqrt() / n as Real);
+        .map(|e| e.se.map(|s| (s * s, e.dof)))
+        .collect();
+    let within = variances.as_ref().map(|v| {
+        let sum: Real = v.iter().map(|(var, _)| var).sum();
+        let den: Real = v.iter().map(|(var, dof)| var * var / dof).sum();
+        let dof = if den > 0.0 {
+            sum * sum / den
+        } else {
+            Real::INFINITY
+        };
+        (sum.sqrt() / n as Real, dof)
+    });
     if n == 1 {
-        return Estimate::new(mean, within);
+        return per_seed[0];
     }
     let var = per_seed
         .iter()
@@ -167,7 +235,10 @@ pub fn combine(per_seed: &[Estimate]) -> Estimate {
         .sum::<Real>()
         / (n - 1) as Real;
     let between = (var / n as Real).sqrt();
-    Estimate::new(mean, Some(within.map_or(between, |w| w.max(between))))
+    match within {
+        Some((w, dof)) if w > between => Estimate::new(mean, Some(w)).with_dof(dof),
+        _ => Estimate::new(mean, Some(between)).with_dof((n - 1) as Real),
+    }
 }
 
 #[cfg(test)]
@@ -179,6 +250,41 @@ mod tests {
     }
 
     #[test]
+    fn student_t_quantiles_match_the_tables() {
+        // Tabulated 97.5 % quantiles (any statistics text): 1, 2, 10, 30, 60, 120, ∞.
+        for (dof, t) in [
+            (1.0, 12.706),
+            (2.0, 4.303),
+            (10.0, 2.228),
+            (30.0, 2.042),
+            (60.0, 2.000),
+            (120.0, 1.980),
+            (Real::INFINITY, 1.960),
+        ] {
+            assert!(
+                (t_975(dof) - t).abs() < 2e-3,
+                "t({dof}) = {} vs {t}",
+                t_975(dof)
+            );
+        }
+        // Between integers it lies between their values.
+        let t = t_975(2.5);
+        assert!(t < 4.303 && t > 3.182, "{t}");
+    }
+
+    #[test]
+    fn one_degree_of_freedom_does_not_resolve_three_standard_errors() {
+        // Two seeds each: 3 SE apart, but t(≈2 dof) ≈ 4.3.
+        let a = e(10.0, 1.0).with_dof(1.0);
+        let b = e(14.24, 1.0).with_dof(1.0);
+        assert!(matches!(less(a, b), Outcome::Unresolved { .. }));
+        // The same difference with known errors is resolved.
+        assert_eq!(less(e(10.0, 1.0), e(14.24, 1.0)), Outcome::Holds);
+        // Welch–Satterthwaite for equal errors: the sum of the dofs.
+        assert!((welch_dof(1.0, 3.0, 1.0, 3.0) - 6.0).abs() < 1e-12);
+    }
+
+    #[test]
     fn a_difference_is_resolved_beyond_two_standard_errors() {
         // SE of the difference √2 → 3 is 2.12 SE.
         assert_eq!(less(e(10.0, 1.0), e(13.0, 1.0)), Outcome::Holds);
@@ -186,8 +292,8 @@ mod tests {
         let Outcome::Unresolved { effort: Some(f) } = less(e(10.0, 1.0), e(11.0, 1.0)) else {
             panic!("1 is 0.71 SE: unresolved");
         };
-        // (2 / 0.707)² = 8.
-        assert!((f - 8.0).abs() < 1e-9, "{f}");
+        // (1.96 / 0.707)² = 7.68.
+        assert!((f - 2.0 * RESOLVING_Z * RESOLVING_Z).abs() < 1e-9, "{f}");
         assert_eq!(
             less(e(10.0, 1.0), Estimate::new(11.0, None)),
             Outcome::Unresolved { effort: None }
@@ -230,6 +336,12 @@ mod tests {
     fn seeds_combine_spread_and_batch_errors() {
         // One seed: the batch-means error.
         assert_eq!(combine(&[e(5.0, 0.5)]), e(5.0, 0.5));
+        // Two seeds whose spread sets the error: one degree of freedom; batch errors of 3
+        // dof each that set it: 6 (Welch–Satterthwaite).
+        let c = combine(&[e(4.0, 0.1).with_dof(3.0), e(6.0, 0.1).with_dof(3.0)]);
+        assert_eq!(c.dof, 1.0);
+        let c = combine(&[e(5.0, 0.5).with_dof(3.0), e(5.1, 0.5).with_dof(3.0)]);
+        assert!((c.dof - 6.0).abs() < 1e-12, "{}", c.dof);
         // Four seeds spread ±1 (sd 1.155, /2 = 0.577) beat small batch errors (0.1/2·... = 0.05).
         let c = combine(&[e(4.0, 0.1), e(6.0, 0.1), e(4.0, 0.1), e(6.0, 0.1)]);
         assert!((c.mean - 5.0).abs() < 1e-12);

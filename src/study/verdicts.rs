@@ -2,7 +2,7 @@
 //! one number (or its standard error) and see a verdict move between the three values.
 //!
 //! Each finding is a claim tested with [`super::significance`]: an ordering is **reproduced**
-//! when every pairwise difference the claim needs exceeds 2 standard errors, **contradicted**
+//! when every pairwise difference the claim needs exceeds t standard errors (Student's t at 95 %, Welch–Satterthwaite degrees of freedom), **contradicted**
 //! when one of them is resolved the other way, and **not resolved** otherwise (with the
 //! averaging that would resolve it). Finding 2 ("about equal") is an equivalence test with a
 //! stated margin. The test of each finding is stated in [`Finding::test`] and in `REPORT.md`.
@@ -142,7 +142,7 @@ fn resolution_note(outcome: Outcome, seeds: usize, otherwise: String) -> String 
     }
 }
 
-const ORDERING_TEST: &str = "every pairwise difference the claim needs (the claimed lowest below each other case, the claimed highest above each other case) compared with the standard error of the difference √(SE₁² + SE₂²): reproduced if all exceed 2 SE, contradicted if one is resolved the other way (< −2 SE), else not resolved";
+const ORDERING_TEST: &str = "every pairwise difference the claim needs (the claimed lowest below each other case, the claimed highest above each other case) compared with the standard error of the difference √(SE₁² + SE₂²): reproduced if all exceed t SE (Student's t at 95 % two-sided, Welch–Satterthwaite degrees of freedom), contradicted if one is resolved the other way (< −t SE), else not resolved";
 
 /// An ordering finding: `low` must be below and `high` above every other of `items`.
 #[allow(clippy::too_many_arguments)]
@@ -269,9 +269,15 @@ fn v_shaped_interface(title: &str, cases: &Cases) -> Finding {
         .unwrap_or(0)
         .min(V_SHAPE_SNAPSHOT);
     let depth = |c: &CaseResult, k: usize| {
-        c.v_frames
-            .get(k)
-            .and_then(|f| f.depth_m.map(|d| Estimate::new(d, f.depth_se_m)))
+        c.v_frames.get(k).and_then(|f| {
+            f.depth_m.map(|d| {
+                // The sag's error is the seeds' spread: seeds − 1 degrees of freedom.
+                let dof = f
+                    .depth_dof
+                    .unwrap_or(c.seeds.saturating_sub(1).max(1) as Real);
+                Estimate::new(d, f.depth_se_m).with_dof(dof)
+            })
+        })
     };
     let mm = |d: Option<Estimate>| {
         d.map_or("n/a".into(), |d| format!("{} mm", estimate_text(d, 1e3, 1)))
@@ -280,7 +286,7 @@ fn v_shaped_interface(title: &str, cases: &Cases) -> Finding {
         return missing(title, "any case with an insert");
     }
     let test = format!(
-        "in every insert case the sag (interface height near the wall − near the axis) exceeds {:.1} mm (one large diameter) by 2 SE (SE from the seeds): reproduced if all do, contradicted if one case is below it by 2 SE, else not resolved",
+        "in every insert case the sag (interface height near the wall − near the axis) exceeds {:.1} mm (one large diameter) by t SE (SE from the seeds, seeds − 1 degrees of freedom): reproduced if all do, contradicted if one case is below it by t SE, else not resolved",
         1e3 * V_SHAPE_MIN_DEPTH_M
     );
     if snapshot == 0 {
@@ -398,7 +404,7 @@ fn equal_outflow_rates(title: &str, cases: &Cases) -> Finding {
         title: title.to_string(),
         verdict: Verdict::of(outcome),
         test: format!(
-            "equivalence with a margin of {:.0} % of the mean rate ({margin:.0} particles/s), two one-sided tests per pair: reproduced if every |difference| + 2 SE < margin, contradicted if one |difference| − 2 SE > margin, else not resolved",
+            "equivalence with a margin of {:.0} % of the mean rate ({margin:.0} particles/s), two one-sided tests per pair: reproduced if every |difference| + t SE < margin, contradicted if one |difference| − t SE > margin, else not resolved (t: Student's 97.5 % quantile)",
             100.0 * EQUAL_RATE_TOLERANCE
         ),
         evidence: format!("{}{base_text}; differences {}", list.join(", "), pairs.join(", ")),
@@ -484,7 +490,7 @@ fn pressure_peak_at_segment_ten(title: &str, cases: &Cases) -> Finding {
     Finding {
         title: title.to_string(),
         verdict: Verdict::of(outcome),
-        test: format!("in each angle case, s{last} above every other segment by more than {RESOLVING_Z} SE of the difference: reproduced if all are, contradicted if one segment is above s{last} by 2 SE, else not resolved"),
+        test: format!("in each angle case, s{last} above every other segment by more than t SE of the difference (Student's t, 95 % two-sided, Welch–Satterthwaite degrees of freedom; {RESOLVING_Z:.2} for many): reproduced if all are, contradicted if one segment is above s{last} by t SE, else not resolved"),
         evidence: format!(
             "{} (other cases: {})",
             list.join("; "),

@@ -3,10 +3,23 @@
 #![allow(dead_code)]
 
 use silo_dem::study::low_speed_zone::{CELL_FLOWING, CELL_LOW_SPEED, CELL_NOT_COUNTED};
-use silo_dem::study::{CaseResult, LowSpeedZone, VFrame};
+use silo_dem::study::{CaseResult, LowSpeedZone, SeDof, VFrame};
 
 /// Seeds the synthetic cases stand for.
 pub const SEEDS: usize = 3;
+
+/// Degrees of freedom that make Student's t the normal quantile (1.96) to 4 digits.
+pub const KNOWN_DOF: f64 = 1e9;
+
+/// Every error of a case with [`KNOWN_DOF`].
+pub fn known_dof() -> SeDof {
+    SeDof {
+        rate: KNOWN_DOF,
+        pressure: KNOWN_DOF,
+        segments: vec![KNOWN_DOF; 10],
+        low_speed: KNOWN_DOF,
+    }
+}
 
 /// Flow-pattern snapshots whose V sag after t = 0 is `depth_mm` ± `se_mm`.
 pub fn frames(depth_mm: f64, se_mm: f64) -> Vec<VFrame> {
@@ -16,6 +29,7 @@ pub fn frames(depth_mm: f64, se_mm: f64) -> Vec<VFrame> {
             label: format!("snapshot {k}"),
             depth_m: Some(if k == 0 { 0.0 } else { 1e-3 * depth_mm }),
             depth_se_m: Some(1e-3 * se_mm),
+            depth_dof: None,
             interfaces: 3,
         })
         .collect()
@@ -43,7 +57,9 @@ pub fn zone(fraction: f64) -> LowSpeedZone {
 }
 
 /// A case with a rising pressure profile whose mean is `pressure` (so s10 is the maximum);
-/// standard errors: rate 5 /s, every pressure 1 Pa, low-speed fraction 0.01, V sag 1 mm.
+/// standard errors: rate 5 /s, every pressure 1 Pa, low-speed fraction 0.01, V sag 1 mm. The
+/// errors are treated as known (KNOWN_DOF degrees of freedom: the normal threshold), the V
+/// sag's as the spread of the SEEDS (SEEDS − 1).
 pub fn case(
     name: &str,
     insert: Option<(f64, f64)>,
@@ -72,6 +88,7 @@ pub fn case(
         segment_pressure_se_pa: vec![1.0; 10],
         mean_pressure_se_pa: Some(1.0),
         seeds: SEEDS,
+        se_dof: Some(known_dof()),
         v_frames: frames(20.0, 1.0),
         fill_top_m: 0.45,
         case_wall_seconds: 1.0,
