@@ -78,15 +78,21 @@ impl Estimate {
     }
 }
 
-/// Welch–Satterthwaite degrees of freedom of a sum of two independent errors.
-fn welch_dof(sa: Real, na: Real, sb: Real, nb: Real) -> Real {
-    let (va, vb) = (sa * sa, sb * sb);
-    let den = va * va / na + vb * vb / nb;
+/// Welch–Satterthwaite degrees of freedom of a sum of independent variances, each given with
+/// its own degrees of freedom (infinite when every variance is zero).
+fn satterthwaite(parts: impl Iterator<Item = (Real, Real)> + Clone) -> Real {
+    let sum: Real = parts.clone().map(|(var, _)| var).sum();
+    let den: Real = parts.map(|(var, dof)| var * var / dof).sum();
     if den > 0.0 {
-        (va + vb).powi(2) / den
+        sum * sum / den
     } else {
         Real::INFINITY
     }
+}
+
+/// Welch–Satterthwaite degrees of freedom of the difference of two independent estimates.
+fn welch_dof(sa: Real, na: Real, sb: Real, nb: Real) -> Real {
+    satterthwaite([(sa * sa, na), (sb * sb, nb)].into_iter())
 }
 
 /// The outcome of one claim.
@@ -211,24 +217,18 @@ pub fn combine(per_seed: &[Estimate]) -> Estimate {
     if n == 0 {
         return Estimate::new(Real::NAN, None);
     }
+    if n == 1 {
+        return per_seed[0];
+    }
     let mean = per_seed.iter().map(|e| e.mean).sum::<Real>() / n as Real;
     let variances: Option<Vec<(Real, Real)>> = per_seed
         .iter()
         .map(|e| e.se.map(|s| (s * s, e.dof)))
         .collect();
-    let within = variances.as_ref().map(|v| {
+    let within = variances.map(|v| {
         let sum: Real = v.iter().map(|(var, _)| var).sum();
-        let den: Real = v.iter().map(|(var, dof)| var * var / dof).sum();
-        let dof = if den > 0.0 {
-            sum * sum / den
-        } else {
-            Real::INFINITY
-        };
-        (sum.sqrt() / n as Real, dof)
+        (sum.sqrt() / n as Real, satterthwaite(v.iter().copied()))
     });
-    if n == 1 {
-        return per_seed[0];
-    }
     let var = per_seed
         .iter()
         .map(|e| (e.mean - mean).powi(2))
