@@ -42,18 +42,28 @@ fn article(word: &str) -> &'static str {
 }
 
 /// A world that cannot be built as set up (the physics core's own checks: it knows nothing
-/// of the configuration, whose error this converts into with the same message).
-#[derive(Debug, Error, Clone, PartialEq)]
+/// of the configuration). Its two kinds are the configuration's of the same names, and its
+/// message is theirs: the text is written once, on [`ConfigError`].
+#[derive(Debug, Clone, PartialEq)]
 pub enum WorldError {
-    #[error("'{key}' = {value} is out of range: allowed {range}")]
     OutOfRange {
         key: String,
         value: String,
         range: String,
     },
-    #[error("'{key}' is infeasible: {reason}")]
-    Infeasible { key: String, reason: String },
+    Infeasible {
+        key: String,
+        reason: String,
+    },
 }
+
+impl std::fmt::Display for WorldError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        ConfigError::from(self.clone()).fmt(f)
+    }
+}
+
+impl std::error::Error for WorldError {}
 
 impl From<WorldError> for ConfigError {
     fn from(error: WorldError) -> Self {
