@@ -104,6 +104,15 @@ fn infeasible(key: &str, reason: String) -> Result<(), ConfigError> {
     })
 }
 
+/// Refuses `key` when `size` is not below the silo's own `bound`: "`refused` than the silo
+/// (`bound` m)".
+fn within_silo(key: &str, size: Real, bound: Real, refused: String) -> Result<(), ConfigError> {
+    if size >= bound {
+        return infeasible(key, format!("{refused} than the silo ({bound} m)"));
+    }
+    Ok(())
+}
+
 /// Refuses a silo that cannot be built and an insert (when there is one) that would touch a
 /// wall, stick out of the silo or close the outlet; `diameter` is the largest particle's.
 pub fn check_silo(
@@ -114,24 +123,21 @@ pub fn check_silo(
     // The cylindrical silo is checked in its meridian half-plane (ρ, z): the same outline
     // (width = bin diameter, outlet width = outlet diameter) and the same insert profile,
     // with the side clearance measured in ρ.
-    if layout.outlet_width >= layout.width {
-        return infeasible(
-            "silo.outlet_width_m",
-            format!(
-                "outlet {} m must be narrower than the silo ({} m)",
-                layout.outlet_width, layout.width
-            ),
-        );
-    }
-    if layout.hopper_height >= layout.height {
-        return infeasible(
-            "silo.hopper_angle_deg",
-            format!(
-                "the hopper would be {:.3} m tall, taller than the silo ({} m)",
-                layout.hopper_height, layout.height
-            ),
-        );
-    }
+    within_silo(
+        "silo.outlet_width_m",
+        layout.outlet_width,
+        layout.width,
+        format!("outlet {} m must be narrower", layout.outlet_width),
+    )?;
+    within_silo(
+        "silo.hopper_angle_deg",
+        layout.hopper_height,
+        layout.height,
+        format!(
+            "the hopper would be {:.3} m tall, taller",
+            layout.hopper_height
+        ),
+    )?;
     if layout.outlet_width < 3.0 * diameter {
         return infeasible("silo.outlet_width_m", format!("outlet {} m is narrower than 3 particle diameters ({:.4} m): it would clog at once", layout.outlet_width, 3.0 * diameter));
     }
