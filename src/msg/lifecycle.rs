@@ -1,5 +1,6 @@
 //! `lifecycle_msgs` (ROS 2 Jazzy): the messages and service payloads of a managed node, field
-//! for field as the upstream definitions (constants kept, comments dropped).
+//! for field as the upstream definitions, whose text (constants kept, comments dropped) is in
+//! `upstream/lifecycle_msgs/msg/`.
 
 use serde::{Deserialize, Serialize};
 
@@ -7,64 +8,21 @@ use super::{MsgDef, RosMessage};
 
 pub static STATE: MsgDef = MsgDef {
     type_name: "lifecycle_msgs/msg/State",
-    definition: "uint8 PRIMARY_STATE_UNKNOWN = 0\n\
-uint8 PRIMARY_STATE_UNCONFIGURED = 1\n\
-uint8 PRIMARY_STATE_INACTIVE = 2\n\
-uint8 PRIMARY_STATE_ACTIVE = 3\n\
-uint8 PRIMARY_STATE_FINALIZED = 4\n\
-uint8 TRANSITION_STATE_CONFIGURING = 10\n\
-uint8 TRANSITION_STATE_CLEANINGUP = 11\n\
-uint8 TRANSITION_STATE_SHUTTINGDOWN = 12\n\
-uint8 TRANSITION_STATE_ACTIVATING = 13\n\
-uint8 TRANSITION_STATE_DEACTIVATING = 14\n\
-uint8 TRANSITION_STATE_ERRORPROCESSING = 15\n\
-uint8 id\n\
-string label\n",
+    definition: include_str!("upstream/lifecycle_msgs/msg/State.msg"),
     fields: &[("id", "uint8"), ("label", "string")],
     deps: &[],
 };
 
 pub static TRANSITION: MsgDef = MsgDef {
     type_name: "lifecycle_msgs/msg/Transition",
-    definition: "uint8 TRANSITION_CREATE = 0\n\
-uint8 TRANSITION_CONFIGURE = 1\n\
-uint8 TRANSITION_CLEANUP = 2\n\
-uint8 TRANSITION_ACTIVATE = 3\n\
-uint8 TRANSITION_DEACTIVATE = 4\n\
-uint8 TRANSITION_UNCONFIGURED_SHUTDOWN  = 5\n\
-uint8 TRANSITION_INACTIVE_SHUTDOWN = 6\n\
-uint8 TRANSITION_ACTIVE_SHUTDOWN = 7\n\
-uint8 TRANSITION_DESTROY = 8\n\
-uint8 TRANSITION_ON_CONFIGURE_SUCCESS = 10\n\
-uint8 TRANSITION_ON_CONFIGURE_FAILURE = 11\n\
-uint8 TRANSITION_ON_CONFIGURE_ERROR = 12\n\
-uint8 TRANSITION_ON_CLEANUP_SUCCESS = 20\n\
-uint8 TRANSITION_ON_CLEANUP_FAILURE = 21\n\
-uint8 TRANSITION_ON_CLEANUP_ERROR = 22\n\
-uint8 TRANSITION_ON_ACTIVATE_SUCCESS = 30\n\
-uint8 TRANSITION_ON_ACTIVATE_FAILURE = 31\n\
-uint8 TRANSITION_ON_ACTIVATE_ERROR = 32\n\
-uint8 TRANSITION_ON_DEACTIVATE_SUCCESS = 40\n\
-uint8 TRANSITION_ON_DEACTIVATE_FAILURE = 41\n\
-uint8 TRANSITION_ON_DEACTIVATE_ERROR = 42\n\
-uint8 TRANSITION_ON_SHUTDOWN_SUCCESS = 50\n\
-uint8 TRANSITION_ON_SHUTDOWN_FAILURE = 51\n\
-uint8 TRANSITION_ON_SHUTDOWN_ERROR = 52\n\
-uint8 TRANSITION_ON_ERROR_SUCCESS = 60\n\
-uint8 TRANSITION_ON_ERROR_FAILURE = 61\n\
-uint8 TRANSITION_ON_ERROR_ERROR = 62\n\
-uint8 TRANSITION_CALLBACK_SUCCESS = 97\n\
-uint8 TRANSITION_CALLBACK_FAILURE = 98\n\
-uint8 TRANSITION_CALLBACK_ERROR = 99\n\
-uint8 id\n\
-string label\n",
+    definition: include_str!("upstream/lifecycle_msgs/msg/Transition.msg"),
     fields: &[("id", "uint8"), ("label", "string")],
     deps: &[],
 };
 
 pub static TRANSITION_DESCRIPTION: MsgDef = MsgDef {
     type_name: "lifecycle_msgs/msg/TransitionDescription",
-    definition: "Transition transition\nState start_state\nState goal_state\n",
+    definition: include_str!("upstream/lifecycle_msgs/msg/TransitionDescription.msg"),
     fields: &[
         ("transition", "Transition"),
         ("start_state", "State"),
@@ -75,7 +33,7 @@ pub static TRANSITION_DESCRIPTION: MsgDef = MsgDef {
 
 pub static TRANSITION_EVENT: MsgDef = MsgDef {
     type_name: "lifecycle_msgs/msg/TransitionEvent",
-    definition: "uint64 timestamp\nTransition transition\nState start_state\nState goal_state\n",
+    definition: include_str!("upstream/lifecycle_msgs/msg/TransitionEvent.msg"),
     fields: &[
         ("timestamp", "uint64"),
         ("transition", "Transition"),

@@ -1,4 +1,5 @@
-//! Standard ROS 2 (Jazzy) messages we publish, with their definitions (comments dropped).
+//! Standard ROS 2 (Jazzy) messages we publish, with their definitions: the upstream `.msg`
+//! files (comments dropped) in `upstream/PKG/msg/`, as the recordings' schemas carry them.
 
 use serde::{Deserialize, Serialize};
 
@@ -6,44 +7,35 @@ use super::{MsgDef, MsgError, RosMessage};
 
 pub static TIME: MsgDef = MsgDef {
     type_name: "builtin_interfaces/msg/Time",
-    definition: "int32 sec\nuint32 nanosec\n",
+    definition: include_str!("upstream/builtin_interfaces/msg/Time.msg"),
     fields: &[("sec", "int32"), ("nanosec", "uint32")],
     deps: &[],
 };
 
 pub static HEADER: MsgDef = MsgDef {
     type_name: "std_msgs/msg/Header",
-    definition: "builtin_interfaces/Time stamp\nstring frame_id\n",
+    definition: include_str!("upstream/std_msgs/msg/Header.msg"),
     fields: &[("stamp", "builtin_interfaces/Time"), ("frame_id", "string")],
     deps: &[&TIME],
 };
 
 pub static CLOCK: MsgDef = MsgDef {
     type_name: "rosgraph_msgs/msg/Clock",
-    definition: "builtin_interfaces/Time clock\n",
+    definition: include_str!("upstream/rosgraph_msgs/msg/Clock.msg"),
     fields: &[("clock", "builtin_interfaces/Time")],
     deps: &[&TIME],
 };
 
 pub static VECTOR3: MsgDef = MsgDef {
     type_name: "geometry_msgs/msg/Vector3",
-    definition: "float64 x\nfloat64 y\nfloat64 z\n",
+    definition: include_str!("upstream/geometry_msgs/msg/Vector3.msg"),
     fields: &[("x", "float64"), ("y", "float64"), ("z", "float64")],
     deps: &[],
 };
 
 pub static PARAMETER_VALUE: MsgDef = MsgDef {
     type_name: "rcl_interfaces/msg/ParameterValue",
-    definition: "uint8 type\n\
-bool bool_value\n\
-int64 integer_value\n\
-float64 double_value\n\
-string string_value\n\
-byte[] byte_array_value\n\
-bool[] bool_array_value\n\
-int64[] integer_array_value\n\
-float64[] double_array_value\n\
-string[] string_array_value\n",
+    definition: include_str!("upstream/rcl_interfaces/msg/ParameterValue.msg"),
     fields: &[
         ("type", "uint8"),
         ("bool_value", "bool"),
@@ -61,18 +53,14 @@ string[] string_array_value\n",
 
 pub static PARAMETER: MsgDef = MsgDef {
     type_name: "rcl_interfaces/msg/Parameter",
-    definition: "string name\nParameterValue value\n",
+    definition: include_str!("upstream/rcl_interfaces/msg/Parameter.msg"),
     fields: &[("name", "string"), ("value", "ParameterValue")],
     deps: &[&PARAMETER_VALUE],
 };
 
 pub static PARAMETER_EVENT: MsgDef = MsgDef {
     type_name: "rcl_interfaces/msg/ParameterEvent",
-    definition: "builtin_interfaces/Time stamp\n\
-string node\n\
-Parameter[] new_parameters\n\
-Parameter[] changed_parameters\n\
-Parameter[] deleted_parameters\n",
+    definition: include_str!("upstream/rcl_interfaces/msg/ParameterEvent.msg"),
     fields: &[
         ("stamp", "builtin_interfaces/Time"),
         ("node", "string"),
@@ -85,18 +73,7 @@ Parameter[] deleted_parameters\n",
 
 pub static POINT_FIELD: MsgDef = MsgDef {
     type_name: "sensor_msgs/msg/PointField",
-    definition: "uint8 INT8    = 1\n\
-uint8 UINT8   = 2\n\
-uint8 INT16   = 3\n\
-uint8 UINT16  = 4\n\
-uint8 INT32   = 5\n\
-uint8 UINT32  = 6\n\
-uint8 FLOAT32 = 7\n\
-uint8 FLOAT64 = 8\n\
-string name\n\
-uint32 offset\n\
-uint8  datatype\n\
-uint32 count\n",
+    definition: include_str!("upstream/sensor_msgs/msg/PointField.msg"),
     fields: &[
         ("name", "string"),
         ("offset", "uint32"),
@@ -108,15 +85,7 @@ uint32 count\n",
 
 pub static POINT_CLOUD2: MsgDef = MsgDef {
     type_name: "sensor_msgs/msg/PointCloud2",
-    definition: "std_msgs/Header header\n\
-uint32 height\n\
-uint32 width\n\
-PointField[] fields\n\
-bool    is_bigendian\n\
-uint32  point_step\n\
-uint32  row_step\n\
-uint8[] data\n\
-bool is_dense\n",
+    definition: include_str!("upstream/sensor_msgs/msg/PointCloud2.msg"),
     fields: &[
         ("header", "std_msgs/Header"),
         ("height", "uint32"),
