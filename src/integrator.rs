@@ -42,38 +42,21 @@ fn half_step<const PLANAR: bool>(
     chunk: usize,
     watch: Option<DisplacementWatch>,
 ) -> bool {
-    let ParticleSet {
-        position,
-        velocity,
-        angular_velocity,
-        force,
-        torque,
-        inverse_mass,
-        inverse_inertia,
-        flags: state,
-        ..
-    } = particles;
-    let (force, torque, inverse_mass, inverse_inertia, state) = (
-        force.as_slice(),
-        torque.as_slice(),
-        inverse_mass.as_slice(),
-        inverse_inertia.as_slice(),
-        state.as_slice(),
-    );
     let chunk = chunk.max(1);
-    let moved = par_chunks_mut!(position, chunk)
-        .zip(par_chunks_mut!(velocity, chunk))
-        .zip(par_chunks_mut!(angular_velocity, chunk))
+    // The chunks write the motion arrays and read the others: disjoint fields of one set.
+    let moved = par_chunks_mut!(particles.position, chunk)
+        .zip(par_chunks_mut!(particles.velocity, chunk))
+        .zip(par_chunks_mut!(particles.angular_velocity, chunk))
         .enumerate()
         .map(|(c, ((x, v), w))| {
             let start = c * chunk;
             let range = start..start + x.len();
             let part = DriftPart {
-                force: &force[range.clone()],
-                torque: &torque[range.clone()],
-                inverse_mass: &inverse_mass[range.clone()],
-                inverse_inertia: &inverse_inertia[range.clone()],
-                state: &state[range.clone()],
+                force: &particles.force[range.clone()],
+                torque: &particles.torque[range.clone()],
+                inverse_mass: &particles.inverse_mass[range.clone()],
+                inverse_inertia: &particles.inverse_inertia[range.clone()],
+                state: &particles.flags[range.clone()],
                 watch: watch.as_ref().map(|w| (&w.reference[range], w.limit_sq)),
             };
             kick_and_drift_part::<PLANAR>(x, v, w, &part, dt)

@@ -27,40 +27,22 @@ impl ForceStage<'_> {
     ) -> bool {
         let half = 0.5 * self.dt;
         let chunk = self.chunk.max(1);
-        let ParticleSet {
-            position,
-            velocity,
-            angular_velocity,
-            force,
-            torque,
-            radius,
-            inverse_mass,
-            inverse_inertia,
-            flags: state,
-            ..
-        } = particles;
-        let (position, radius, inverse_mass, inverse_inertia, state) = (
-            position.as_slice(),
-            radius.as_slice(),
-            inverse_mass.as_slice(),
-            inverse_inertia.as_slice(),
-            state.as_slice(),
-        );
+        // The chunks write forces and motion and read the rest: disjoint fields of one set.
         let shared = FinalizeInputs {
-            position,
-            radius,
-            inverse_mass,
-            inverse_inertia,
-            state,
+            position: &particles.position,
+            radius: &particles.radius,
+            inverse_mass: &particles.inverse_mass,
+            inverse_inertia: &particles.inverse_inertia,
+            state: &particles.flags,
             deferred_offsets: &contacts.deferred_offsets,
             deferred_of: &contacts.deferred_of,
             deferred,
             overlap_limit,
         };
-        par_chunks_mut!(force, chunk)
-            .zip(par_chunks_mut!(torque, chunk))
-            .zip(par_chunks_mut!(velocity, chunk))
-            .zip(par_chunks_mut!(angular_velocity, chunk))
+        par_chunks_mut!(particles.force, chunk)
+            .zip(par_chunks_mut!(particles.torque, chunk))
+            .zip(par_chunks_mut!(particles.velocity, chunk))
+            .zip(par_chunks_mut!(particles.angular_velocity, chunk))
             .zip(par_chunks_mut!(health, chunk))
             .enumerate()
             .map(
