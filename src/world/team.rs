@@ -416,32 +416,27 @@ impl World {
     pub(super) fn team_stages(&mut self, limit_sq: Real, clock: &mut StageClock) -> TeamOutcome {
         let f = self.force_parts();
         let ends: [std::sync::OnceLock<Instant>; 2] = Default::default();
+        // One call for either space (monomorphised each), with that space's deferred halves.
+        macro_rules! team_in {
+            ($space:ty, $deferred:expr) => {
+                f.stage.team::<$space>(
+                    f.threads,
+                    f.particles,
+                    f.contacts,
+                    $deferred,
+                    f.health,
+                    f.wall_tally,
+                    f.team,
+                    f.limit,
+                    limit_sq,
+                    &ends,
+                )
+            };
+        }
         let outcome = if f.planar {
-            f.stage.team::<Planar>(
-                f.threads,
-                f.particles,
-                f.contacts,
-                f.planar_deferred,
-                f.health,
-                f.wall_tally,
-                f.team,
-                f.limit,
-                limit_sq,
-                &ends,
-            )
+            team_in!(Planar, f.planar_deferred)
         } else {
-            f.stage.team::<Space3>(
-                f.threads,
-                f.particles,
-                f.contacts,
-                f.deferred,
-                f.health,
-                f.wall_tally,
-                f.team,
-                f.limit,
-                limit_sq,
-                &ends,
-            )
+            team_in!(Space3, f.deferred)
         };
         for (stage, end) in [Stage::KickDrift, Stage::PairForces].into_iter().zip(&ends) {
             if let Some(&end) = end.get() {
