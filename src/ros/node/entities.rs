@@ -4,7 +4,7 @@
 use log::info;
 use ros2_client::{
     qos::{Durability, History, WhenFull},
-    Context, MessageTypeName, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
+    Context, Message, MessageTypeName, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
     ServiceMapping, ServiceTypeName,
 };
 
@@ -227,16 +227,9 @@ impl Servers {
         mapping: ServiceMapping,
     ) -> Result<Servers, RosNodeError> {
         macro_rules! server {
-            ($name:expr, $pkg:expr, $ty:expr) => {{
-                node.create_server(
-                    mapping,
-                    &o.name($name)?,
-                    &ServiceTypeName::new($pkg, $ty),
-                    qos(10),
-                    qos(10),
-                )
-                .map_err(create_err(format!("service {}", $name)))?
-            }};
+            ($name:expr, $pkg:expr, $ty:expr) => {
+                create_server(o, node, mapping, $name, $pkg, $ty)?
+            };
         }
         Ok(Servers {
             list: server!("~/list_parameters", "rcl_interfaces", "ListParameters"),
@@ -283,31 +276,61 @@ impl Servers {
                 "GetSimulatorFeatures"
             ),
             lifecycle: if o.lifecycle {
-                Some(LifecycleServers {
-                    change_state: server!("~/change_state", "lifecycle_msgs", "ChangeState"),
-                    get_state: server!("~/get_state", "lifecycle_msgs", "GetState"),
-                    get_available_states: server!(
-                        "~/get_available_states",
-                        "lifecycle_msgs",
-                        "GetAvailableStates"
-                    ),
-                    get_available_transitions: server!(
-                        "~/get_available_transitions",
-                        "lifecycle_msgs",
-                        "GetAvailableTransitions"
-                    ),
-                    // rcl_lifecycle serves the graph with the GetAvailableTransitions type.
-                    get_transition_graph: server!(
-                        "~/get_transition_graph",
-                        "lifecycle_msgs",
-                        "GetAvailableTransitions"
-                    ),
-                })
+                Some(LifecycleServers::create(o, node, mapping)?)
             } else {
                 None
             },
         })
     }
+}
+
+impl LifecycleServers {
+    /// A managed node's services: rcl_lifecycle's names, lifecycle_msgs' types.
+    fn create(
+        o: &RosNodeOptions,
+        node: &mut Node,
+        mapping: ServiceMapping,
+    ) -> Result<LifecycleServers, RosNodeError> {
+        macro_rules! server {
+            ($name:expr, $ty:expr) => {
+                create_server(o, node, mapping, $name, "lifecycle_msgs", $ty)?
+            };
+        }
+        Ok(LifecycleServers {
+            change_state: server!("~/change_state", "ChangeState"),
+            get_state: server!("~/get_state", "GetState"),
+            get_available_states: server!("~/get_available_states", "GetAvailableStates"),
+            get_available_transitions: server!(
+                "~/get_available_transitions",
+                "GetAvailableTransitions"
+            ),
+            // rcl_lifecycle serves the graph with the GetAvailableTransitions type.
+            get_transition_graph: server!("~/get_transition_graph", "GetAvailableTransitions"),
+        })
+    }
+}
+
+/// The server `name` of the service type `package`/`ty`, with the default service QoS.
+fn create_server<Request, Response>(
+    o: &RosNodeOptions,
+    node: &mut Node,
+    mapping: ServiceMapping,
+    name: &str,
+    package: &str,
+    ty: &str,
+) -> Result<Server<Request, Response>, RosNodeError>
+where
+    Request: Message + Clone + 'static,
+    Response: Message + 'static,
+{
+    node.create_server(
+        mapping,
+        &o.name(name)?,
+        &ServiceTypeName::new(package, ty),
+        qos(10),
+        qos(10),
+    )
+    .map_err(create_err(format!("service {name}")))
 }
 
 /// `~/simulate_steps`, with rcl_action's default QoS.
