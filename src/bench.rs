@@ -39,6 +39,10 @@ pub struct BenchResult {
     /// item, bytes per particle.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub memory_budget: Vec<(String, Real)>,
+    /// The 3D cases: [`state_digest`] of the final state, in hex: equal digests, equal
+    /// trajectories (one process against MPI ranks).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub state_digest: Option<String>,
 }
 
 /// The lines `silo-dem bench` prints for one case: speed and neighbour counts, the memory
@@ -59,6 +63,9 @@ impl std::fmt::Display for BenchResult {
             self.deferred_pairs_per_particle,
             self.contacts_per_particle
         )?;
+        if let Some(digest) = &self.state_digest {
+            write!(f, "\n    state digest: {digest}")?;
+        }
         if let Some(bytes) = self.bytes_per_particle {
             write!(
                 f,
@@ -86,7 +93,7 @@ impl std::fmt::Display for BenchResult {
     }
 }
 
-fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, SiloError> {
+pub fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, SiloError> {
     world.reset_timings();
     let rebuilds = world.contacts.rebuilds;
     let particles = world.particles.active_count();
@@ -121,7 +128,27 @@ fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult, Sil
         build_bytes_per_particle: None,
         bytes_per_particle: None,
         memory_budget: Vec::new(),
+        state_digest: None,
     })
+}
+
+/// FNV-1a over the bits of the positions, velocities and angular velocities of the particles
+/// `include` takes, in index (global id) order.
+pub fn state_digest(particles: &ParticleSet, include: impl Fn(usize) -> bool) -> String {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for i in (0..particles.len()).filter(|&i| include(i)) {
+        let vectors = [
+            &particles.position[i],
+            &particles.velocity[i],
+            &particles.angular_velocity[i],
+        ];
+        for c in vectors.into_iter().flat_map(|v| v.iter()) {
+            for byte in c.to_bits().to_le_bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    format!("{hash:016x}")
 }
 
 /// The process's resident set size (VmRSS of /proc/self/status), bytes; None off Linux.
@@ -142,14 +169,8 @@ pub fn cylinder(
     warm_up: u64,
     steps: u64,
 ) -> Result<BenchResult, SiloError> {
-    let mut config = Config::paper();
-    config.silo.geometry = crate::config::SiloGeometry::Cylindrical;
-    config.silo.height_m = 0.7f64.max(0.7 * (count as Real / 100_000.0));
-    config.particles.count = count as u64;
-    config.pressure.sectors = 4;
-    config.solver.threads = threads as u64;
     let before = resident_bytes();
-    let mut silo = Silo::build_unsettled(&config)?;
+    let mut silo = cylinder_silo(count, threads)?;
     let built = resident_bytes();
     for _ in 0..warm_up {
         silo.world.step()?;
@@ -161,13 +182,10 @@ pub fn cylinder(
             .zip(after)
             .map(|(b, a)| a.saturating_sub(b) as Real / n)
     };
-    let mut result = measure(
-        &format!(
-            "cylindrical silo (paper size, cone insert), {count} bidisperse spheres, lattice fill collapsing after {warm_up} steps"
-        ),
-        &mut silo.world,
-        steps,
-    )?;
+    let mut result = measure(&cylinder_case(count, warm_up), &mut silo.world, steps)?;
+    result.state_digest = Some(state_digest(&silo.world.particles, |i| {
+        silo.world.particles.is_active(i)
+    }));
     result.build_bytes_per_particle = per(built);
     result.bytes_per_particle = per(warm);
     result.memory_budget = silo
@@ -177,6 +195,22 @@ pub fn cylinder(
         .map(|(item, bytes)| (item.to_string(), bytes as Real / n))
         .collect();
     Ok(result)
+}
+
+/// The cylinder case's silo, built (lattice fill, plug in), not stepped.
+pub fn cylinder_silo(count: usize, threads: usize) -> Result<Silo, SiloError> {
+    let mut config = Config::paper();
+    config.silo.geometry = crate::config::SiloGeometry::Cylindrical;
+    config.silo.height_m = 0.7f64.max(0.7 * (count as Real / 100_000.0));
+    config.particles.count = count as u64;
+    config.pressure.sectors = 4;
+    config.solver.threads = threads as u64;
+    Silo::build_unsettled(&config)
+}
+
+/// The case line of the cylinder.
+pub fn cylinder_case(count: usize, warm_up: u64) -> String {
+    format!("cylindrical silo (paper size, cone insert), {count} bidisperse spheres, lattice fill collapsing after {warm_up} steps")
 }
 
 /// The paper's planar silo, settled (the fill is cached), plug in.
@@ -192,8 +226,30 @@ pub fn paper_planar(threads: usize, steps: u64) -> Result<BenchResult, SiloError
     )
 }
 
+/// Steps the box case compacts before it is timed.
+pub const BOX_SETTLE_STEPS: u64 = 3000;
+
 /// A 3D box of `count` bidisperse spheres, compacted under gravity before timing.
 pub fn box_3d(count: usize, threads: usize, steps: u64) -> Result<BenchResult, SiloError> {
+    let mut world = box_world(count, threads)?;
+    for _ in 0..BOX_SETTLE_STEPS {
+        world.step()?;
+    }
+    let mut result = measure(&box_case(count), &mut world, steps)?;
+    result.state_digest = Some(state_digest(&world.particles, |i| {
+        world.particles.is_active(i)
+    }));
+    Ok(result)
+}
+
+/// The case line of the box.
+pub fn box_case(count: usize) -> String {
+    format!("3D box, {count} bidisperse spheres, compacting under gravity")
+}
+
+/// The box case's world: `count` spheres on a loose lattice with random velocities, in an
+/// open-topped box, not stepped.
+pub fn box_world(count: usize, threads: usize) -> Result<World, SiloError> {
     let config = Config::paper();
     let (mut settings, materials): (_, MaterialTable) = solver_setup(&config)?;
     settings.planar = false;
@@ -260,21 +316,13 @@ pub fn box_3d(count: usize, threads: usize, steps: u64) -> Result<BenchResult, S
         Vector3::z(),
         h,
     );
-    let mut world = WorldBuilder::new(settings)
+    Ok(WorldBuilder::new(settings)
         .particles(particles)
         .walls(walls)
         .materials(materials)
         .threads(threads)
         .build()
-        .map_err(ConfigError::from)?;
-    for _ in 0..3000 {
-        world.step()?;
-    }
-    measure(
-        &format!("3D box, {count} bidisperse spheres, compacting under gravity"),
-        &mut world,
-        steps,
-    )
+        .map_err(ConfigError::from)?)
 }
 
 #[cfg(test)]
@@ -298,6 +346,7 @@ mod tests {
             build_bytes_per_particle: None,
             bytes_per_particle: None,
             memory_budget: Vec::new(),
+            state_digest: None,
         };
         let text = case.to_string();
         let lines: Vec<&str> = text.lines().collect();

@@ -8,6 +8,8 @@
 pub mod bench;
 pub mod config;
 pub mod contact;
+#[cfg(feature = "mpi")]
+pub mod domain;
 pub mod error;
 pub mod experiment;
 pub mod flag_values;

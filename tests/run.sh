@@ -3,22 +3,26 @@
 # rosbags, iceoryx2) in a venv, then every Rust test in release mode (the physics tests
 # simulate hundreds of thousands of steps).
 #
-#   bash tests/run.sh [--colcon] [--security] [cargo test arguments...]
+#   bash tests/run.sh [--colcon] [--security] [--mpi] [cargo test arguments...]
 #
 # This script's own flags come first and switch on optional suites (CI sets them):
 #   --colcon   the ROS 2 package test, tests/colcon/check.sh (needs Debian's ament-cmake,
 #              rosidl-cmake, rosidl-generator-c-cpp, python3-rosidl, python3-ament-index)
 #   --security SROS2: the `security` feature's unit tests and tests/sros2.rs (needs libssl-dev
 #              and pkg-config to build, openssl to make the keystores)
+#   --mpi      the `mpi` feature's unit tests and tests/mpi.rs under mpirun (needs
+#              libopenmpi-dev and libclang-dev to build, openmpi-bin to run)
 # Everything from the first other argument on goes to cargo test, as before.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 colcon=false
 security=false
+mpi=false
 while [ $# -gt 0 ]; do
     case "$1" in
         --colcon) colcon=true ;;
         --security) security=true ;;
+        --mpi) mpi=true ;;
         *) break ;;
     esac
     shift
@@ -48,6 +52,14 @@ if $security; then
     cargo test --release --no-fail-fast --features security --lib -- --test-threads 2 ros:: \
         2>&1 | tee -a "$log" || status=$?
     cargo test --release --no-fail-fast --features security --test sros2 -- --test-threads 2 \
+        2>&1 | tee -a "$log" || status=$?
+fi
+if $mpi; then
+    # After the others: it relinks target/release/silo-dem with the feature.
+    cargo build --release --features mpi --bin silo-dem
+    cargo test --release --no-fail-fast --features mpi --lib -- --test-threads 2 domain:: \
+        2>&1 | tee -a "$log" || status=$?
+    cargo test --release --no-fail-fast --features mpi --test mpi -- --test-threads 1 \
         2>&1 | tee -a "$log" || status=$?
 fi
 # One closing line for the whole suite (cargo prints one per test binary, check.sh its own).

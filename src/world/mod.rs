@@ -275,6 +275,21 @@ impl WorldBuilder {
     }
 }
 
+/// What a part of a decomposed world does between the drift and the forces
+/// ([`World::step_with`]; the MPI engine's is `domain::Domain`).
+pub trait StepHook {
+    /// `must_rebuild`: this part's verdict on its lists after the drift. Returns the verdict
+    /// of all parts; when it is a rebuild, the particles have been handed over by then: the
+    /// hook writes the springs of those it took over into the old lists, for the rebuild to
+    /// carry.
+    fn after_drift(
+        &mut self,
+        particles: &mut ParticleSet,
+        contacts: &mut ContactSet,
+        must_rebuild: bool,
+    ) -> Result<bool, StepError>;
+}
+
 /// The simulated world.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct World {
@@ -316,7 +331,20 @@ impl World {
         pool.install(|| f(self))
     }
 
+    /// Advances by one time step as one part of a decomposed world: `hook` is told, after
+    /// the drift, whether this part's lists must be rebuilt, and answers for all parts
+    /// (migrating particles first when they must). The stages run one by one (no team path),
+    /// so that the hook sits between the drift and the rebuild, on the calling thread: the
+    /// hook (a communicator) need not be sent to a worker, and a rank has one worker.
+    pub fn step_with(&mut self, hook: &mut dyn StepHook) -> Result<(), StepError> {
+        self.step_stages_with(Some(hook))
+    }
+
     fn step_stages(&mut self) -> Result<(), StepError> {
+        self.step_stages_with(None)
+    }
+
+    fn step_stages_with(&mut self, mut hook: Option<&mut dyn StepHook>) -> Result<(), StepError> {
         let dt = self.settings.time_step;
         let planar = self.settings.planar;
         let n = self.particles.len();
@@ -339,7 +367,7 @@ impl World {
         #[cfg_attr(not(feature = "parallel"), allow(unused_mut))]
         let mut drifted = false;
         #[cfg(feature = "parallel")]
-        if let (Some(limit_sq), true) = (limit_sq, self.pipeline.pool.threads() > 1) {
+        if let (Some(limit_sq), true, None) = (limit_sq, self.pipeline.pool.threads() > 1, &hook) {
             match self.team_stages(limit_sq, &mut clock) {
                 TeamOutcome::Finished { unhealthy } => {
                     clock.timings.team_steps += 1;
@@ -353,6 +381,10 @@ impl World {
             must_rebuild |=
                 integrator::kick_and_drift(&mut self.particles, dt, planar, chunk, watch);
             clock.lap(Stage::KickDrift);
+        }
+        if let Some(hook) = hook.as_mut() {
+            must_rebuild =
+                hook.after_drift(&mut self.particles, &mut self.contacts, must_rebuild)?;
         }
 
         if must_rebuild {

@@ -1,0 +1,127 @@
+//! `silo-dem bench` under `mpirun`: the 3D cases decomposed over the ranks, timed on rank 0
+//! between barriers, with the halo's bytes and the share of time in communication.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::bench::{self, BenchResult};
+use crate::math::Real;
+use crate::world::World;
+
+use super::{Domain, DomainError};
+
+/// A case run over the ranks: the one-rank figures (particles: all ranks'), and the
+/// decomposition's own.
+#[derive(Clone, Debug, Serialize)]
+pub struct RankBench {
+    #[serde(flatten)]
+    pub result: BenchResult,
+    pub ranks: usize,
+    /// Particles each rank owned at the end.
+    pub owned: Vec<usize>,
+    /// Ghosts over all ranks at the end.
+    pub ghosts: usize,
+    /// Bytes all ranks sent per step in the halo exchange (rebuilds not counted).
+    pub halo_bytes_per_step: Real,
+    /// The largest share over ranks of the timed steps' wall-clock time spent communicating
+    /// (halo exchange, rebuild vote, hand-over: waiting for a slower rank counts here).
+    pub communication_share: Real,
+    /// Particles handed from one rank to another over the whole run.
+    pub crossings: u64,
+    pub lost_springs: u64,
+}
+
+impl std::fmt::Display for RankBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, {} boundary crossings, {} springs lost",
+            self.result,
+            self.ranks,
+            self.owned,
+            self.ghosts,
+            self.halo_bytes_per_step,
+            100.0 * self.communication_share,
+            self.crossings,
+            self.lost_springs
+        )
+    }
+}
+
+/// Steps `world` over the ranks: `untimed` first, then `steps` timed. The state digest is of
+/// the whole world, gathered on rank 0 (None on the others).
+pub fn run(
+    case: &str,
+    mut world: World,
+    domain_comm: mpi::topology::SimpleCommunicator,
+    untimed: u64,
+    steps: u64,
+) -> Result<RankBench, DomainError> {
+    let mut domain = Domain::new(domain_comm, &mut world)?;
+    for _ in 0..untimed {
+        domain.step(&mut world)?;
+    }
+    domain.barrier();
+    world.reset_timings();
+    let (rebuilds, before) = (world.contacts.rebuilds, domain.stats.clone());
+    let clock = Instant::now();
+    for _ in 0..steps {
+        domain.step(&mut world)?;
+    }
+    domain.barrier();
+    let seconds = domain.max(clock.elapsed().as_secs_f64());
+    let communication = domain.stats.communication_seconds - before.communication_seconds;
+    let particles = domain.sum(domain.owned() as f64) as usize;
+    let sum = |v: usize| domain.sum(v as f64);
+    let particle_steps = particles as Real * steps as Real;
+    let listed = sum(world.contacts.pair_count());
+    let deferred = sum(world.contacts.deferred_count());
+    let touching = world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm_squared() > 0.0)
+        .count();
+    let touching = sum(touching);
+    let halo_bytes = domain.sum((domain.stats.halo_bytes - before.halo_bytes) as f64);
+    let mut owned = vec![0usize; domain.size()];
+    owned[domain.rank()] = domain.owned();
+    for entry in &mut owned {
+        *entry = domain.sum(*entry as f64) as usize;
+    }
+    let gathered = domain.gather_to_root(&mut world.particles);
+    let result = BenchResult {
+        case: format!("{case}, {} MPI ranks", domain.size()),
+        particles,
+        steps,
+        threads: world.threads(),
+        ns_per_particle_step: 1e9 * seconds / particle_steps,
+        particle_steps_per_s: particle_steps / seconds,
+        neighbor_rebuilds: world.contacts.rebuilds - rebuilds,
+        // Over all ranks: a pair of an owned particle and a ghost is listed on both.
+        listed_pairs_per_particle: listed / particles as Real,
+        deferred_pairs_per_particle: deferred / particles as Real,
+        contacts_per_particle: touching / particles as Real,
+        stage_seconds: world
+            .timings()
+            .report()
+            .into_iter()
+            .map(|(n, s)| (n.to_string(), s))
+            .collect(),
+        build_bytes_per_particle: None,
+        bytes_per_particle: None,
+        memory_budget: Vec::new(),
+        state_digest: gathered.map(|owned| bench::state_digest(&world.particles, |i| owned[i])),
+    };
+    Ok(RankBench {
+        result,
+        ranks: domain.size(),
+        owned,
+        ghosts: domain.sum(domain.ghosts() as f64) as usize,
+        halo_bytes_per_step: halo_bytes / steps.max(1) as Real,
+        communication_share: domain.max(communication) / seconds,
+        crossings: domain.sum(domain.stats.crossings as f64) as u64,
+        lost_springs: domain.sum(domain.stats.lost_springs as f64) as u64,
+    })
+}

@@ -1,0 +1,225 @@
+//! The MPI engine under `mpirun` (feature `mpi`): a world decomposed into slabs over 1, 2 and
+//! 3 ranks gives bitwise the trajectories of one process (the state digest of every
+//! particle's position, velocity and spin at the end), with particles crossing slab
+//! boundaries and contacts carrying tangential history across them; `bench` runs the
+//! cylinder with its insert over ranks; bad decompositions are refused naming the flag and
+//! its range. The bed's ranks are this test binary itself, started by `mpirun`.
+
+mod common;
+
+use std::process::{Command, Output};
+
+use silo_dem::bench;
+use silo_dem::domain::Domain;
+use silo_dem::{World, WorldBuilder};
+
+/// `silo-dem ARGS`, as one process (`ranks` None) or under `mpirun -np ranks`.
+fn silo_dem(ranks: Option<usize>, args: &[&str]) -> Output {
+    let binary = env!("CARGO_BIN_EXE_silo-dem");
+    let mut command = match ranks {
+        None => Command::new(binary),
+        Some(np) => {
+            let mut c = Command::new("mpirun");
+            c.args([
+                "--allow-run-as-root",
+                "--oversubscribe",
+                "-np",
+                &np.to_string(),
+                binary,
+            ]);
+            c
+        }
+    };
+    command
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("mpirun (openmpi-bin) and the silo-dem binary")
+}
+
+fn stdout_of(ranks: Option<usize>, args: &[&str]) -> String {
+    let out = silo_dem(ranks, args);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{ranks:?} ranks, {args:?}: {}\n{text}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+/// The number before `label` on the line of `key` ("… 12 boundary crossings").
+fn count_before(text: &str, label: &str) -> u64 {
+    let at = text
+        .find(label)
+        .unwrap_or_else(|| panic!("no {label:?} in\n{text}"));
+    text[..at]
+        .split_whitespace()
+        .last()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no count before {label:?} in\n{text}"))
+}
+
+fn digest(text: &str) -> String {
+    // Anywhere on a line: the test harness prints its own "test … ..." before a rank's.
+    let at = text
+        .find("state digest: ")
+        .unwrap_or_else(|| panic!("no state digest in\n{text}"));
+    text[at..]
+        .split_whitespace()
+        .nth(2)
+        .unwrap_or_default()
+        .to_string()
+}
+
+/// Set in the ranks' environment: the test then runs as one rank of the decomposed bed.
+const RANK_CASE: &str = "SILO_DEM_MPI_RANK_CASE";
+const BED: &str =
+    "a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_and_3_ranks";
+const BED_STEPS: u64 = 5000;
+
+/// 20,000 spheres on a loose lattice with random velocities of 0.1 m/s in a box 0.4 m wide
+/// (9 layers, 7 cm high), under 40 m/s² so that in 5000 steps (26 ms) the whole bed falls a
+/// centimetre through the slab edges and compacts onto the floor into lasting contacts.
+fn dense_bed() -> World {
+    let (particles, walls) = common::dense_bed_of_width(20_000, 7, false, 0.4);
+    WorldBuilder::new(common::settings(5.2711e-6, 40.0))
+        .particles(particles)
+        .walls(walls)
+        .materials(common::paper_materials())
+        .threads(1)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_and_3_ranks() {
+    if std::env::var_os(RANK_CASE).is_some() {
+        return bed_as_rank();
+    }
+    let mut world = dense_bed();
+    for _ in 0..BED_STEPS {
+        world.step().unwrap();
+    }
+    let history = world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count();
+    // Measured: 1192 touching pairs at the end (the bed's lower half compacted).
+    assert!(
+        history > 500,
+        "only {history} contacts with tangential history"
+    );
+    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+    let test_binary = std::env::current_exe().unwrap();
+    for ranks in [1, 2, 3] {
+        let out = Command::new("mpirun")
+            .args([
+                "--allow-run-as-root",
+                "--oversubscribe",
+                "-np",
+                &ranks.to_string(),
+            ])
+            .arg(&test_binary)
+            .args(["--exact", BED, "--nocapture", "--test-threads", "1"])
+            .env(RANK_CASE, "1")
+            .output()
+            .expect("mpirun (openmpi-bin)");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{ranks} ranks: {}\n{text}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        let crossings = count_before(&text, "boundary crossings");
+        if ranks > 1 {
+            assert!(
+                crossings > 100,
+                "{ranks} ranks: only {crossings} crossings\n{text}"
+            );
+        }
+    }
+}
+
+/// One rank of the bed: decomposed at step 0, stepped, gathered; rank 0 prints the digest.
+fn bed_as_rank() {
+    let universe = mpi::initialize().unwrap();
+    let mut world = dense_bed();
+    let mut domain = Domain::new(universe.world(), &mut world).unwrap();
+    for _ in 0..BED_STEPS {
+        domain.step(&mut world).unwrap();
+    }
+    let crossings = domain.sum(domain.stats.crossings as f64);
+    let lost = domain.sum(domain.stats.lost_springs as f64);
+    let carried = domain.sum(domain.stats.springs_taken as f64);
+    if let Some(owned) = domain.gather_to_root(&mut world.particles) {
+        println!(
+            "state digest: {}\n{crossings} boundary crossings, {carried} springs carried, {lost} springs lost",
+            bench::state_digest(&world.particles, |i| owned[i])
+        );
+    }
+}
+
+#[test]
+fn the_cylinder_with_its_insert_is_bitwise_one_process_on_1_and_2_ranks() {
+    let args = [
+        "bench",
+        "--case",
+        "cylinder",
+        "--cylinder-particles",
+        "20000",
+        "--steps",
+        "400",
+    ];
+    let reference = digest(&stdout_of(None, &args));
+    for ranks in [1, 2] {
+        let text = stdout_of(Some(ranks), &args);
+        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+    }
+}
+
+#[test]
+fn threads_with_ranks_and_slabs_thinner_than_the_halo_are_refused() {
+    let out = silo_dem(
+        Some(2),
+        &["bench", "--case", "box", "--threads", "2", "--steps", "1"],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("--threads = 2 is out of range [1, 1]"),
+        "{stderr}"
+    );
+    // Eight spheres in two layers: three ranks leave a middle slab one layer thick.
+    let out = silo_dem(
+        Some(3),
+        &[
+            "bench",
+            "--case",
+            "box",
+            "--box-particles",
+            "8",
+            "--steps",
+            "1",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("ranks (mpirun -np) = 3 is out of range [1, about 2]"),
+        "{stderr}"
+    );
+    let out = silo_dem(Some(2), &["bench", "--steps", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--case = default is out of range {box, cylinder}"),
+        "{stderr}"
+    );
+}
