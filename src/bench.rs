@@ -101,8 +101,49 @@ pub fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult,
     // Inside the pool once, as a batch of steps is run: no thread hand-off per step.
     world.in_pool(|world| (0..steps).try_for_each(|_| world.step()))?;
     let seconds = clock.elapsed().as_secs_f64();
+    let counts = ListCounts::of(world);
+    Ok(figures(
+        case, world, particles, steps, seconds, counts, rebuilds,
+    ))
+}
+
+/// Listed, deferred and touching pairs (over all ranks when decomposed).
+#[derive(Clone, Copy, Debug)]
+pub struct ListCounts {
+    pub listed: usize,
+    pub deferred: usize,
+    pub touching: usize,
+}
+
+impl ListCounts {
+    pub fn of(world: &World) -> Self {
+        let contacts = &world.contacts;
+        ListCounts {
+            listed: contacts.pair_count(),
+            deferred: contacts.deferred_count(),
+            touching: contacts
+                .spring
+                .iter()
+                .filter(|s| s.norm_squared() > 0.0)
+                .count(),
+        }
+    }
+}
+
+/// The figures of `steps` steps of `particles` particles timed at `seconds`, with the stage
+/// times of `world` and its rebuilds since `rebuilds`.
+pub fn figures(
+    case: &str,
+    world: &World,
+    particles: usize,
+    steps: u64,
+    seconds: f64,
+    counts: ListCounts,
+    rebuilds: u64,
+) -> BenchResult {
     let particle_steps = particles as Real * steps as Real;
-    Ok(BenchResult {
+    let per_particle = |count: usize| count as Real / particles as Real;
+    BenchResult {
         case: case.to_string(),
         particles,
         steps,
@@ -110,15 +151,9 @@ pub fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult,
         ns_per_particle_step: 1e9 * seconds / particle_steps,
         particle_steps_per_s: particle_steps / seconds,
         neighbor_rebuilds: world.contacts.rebuilds - rebuilds,
-        listed_pairs_per_particle: world.contacts.pair_count() as Real / particles as Real,
-        deferred_pairs_per_particle: world.contacts.deferred_count() as Real / particles as Real,
-        contacts_per_particle: world
-            .contacts
-            .spring
-            .iter()
-            .filter(|s| s.norm_squared() > 0.0)
-            .count() as Real
-            / particles as Real,
+        listed_pairs_per_particle: per_particle(counts.listed),
+        deferred_pairs_per_particle: per_particle(counts.deferred),
+        contacts_per_particle: per_particle(counts.touching),
         stage_seconds: world
             .timings()
             .report()
@@ -129,7 +164,7 @@ pub fn measure(case: &str, world: &mut World, steps: u64) -> Result<BenchResult,
         bytes_per_particle: None,
         memory_budget: Vec::new(),
         state_digest: None,
-    })
+    }
 }
 
 /// FNV-1a over the bits of the positions, velocities and angular velocities of the particles

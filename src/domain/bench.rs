@@ -27,6 +27,9 @@ pub struct RankBench {
     /// The largest share over ranks of the timed steps' wall-clock time spent communicating
     /// (halo exchange, rebuild vote, hand-over: waiting for a slower rank counts here).
     pub communication_share: Real,
+    /// Each rank's timed seconds outside communication: its share of the work (their spread
+    /// is the load imbalance).
+    pub compute_seconds: Vec<Real>,
     /// Particles handed from one rank to another over the whole run.
     pub crossings: u64,
     pub lost_springs: u64,
@@ -36,13 +39,14 @@ impl std::fmt::Display for RankBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, {} boundary crossings, {} springs lost",
+            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, compute seconds per rank {:.3?}, {} boundary crossings, {} springs lost",
             self.result,
             self.ranks,
             self.owned,
             self.ghosts,
             self.halo_bytes_per_step,
             100.0 * self.communication_share,
+            self.compute_seconds,
             self.crossings,
             self.lost_springs
         )
@@ -70,50 +74,33 @@ pub fn run(
         domain.step(&mut world)?;
     }
     domain.barrier();
-    let seconds = domain.max(clock.elapsed().as_secs_f64());
+    let clock_seconds = clock.elapsed().as_secs_f64();
+    let seconds = domain.max(clock_seconds);
     let communication = domain.stats.communication_seconds - before.communication_seconds;
     let particles = domain.sum(domain.owned() as f64) as usize;
-    let sum = |v: usize| domain.sum(v as f64);
-    let particle_steps = particles as Real * steps as Real;
-    let listed = sum(world.contacts.pair_count());
-    let deferred = sum(world.contacts.deferred_count());
-    let touching = world
-        .contacts
-        .spring
-        .iter()
-        .filter(|s| s.norm_squared() > 0.0)
-        .count();
-    let touching = sum(touching);
+    let sum = |v: usize| domain.sum(v as f64) as usize;
+    let local = bench::ListCounts::of(&world);
+    // Over all ranks: a pair of an owned particle and a ghost is listed on both.
+    let counts = bench::ListCounts {
+        listed: sum(local.listed),
+        deferred: sum(local.deferred),
+        touching: sum(local.touching),
+    };
     let halo_bytes = domain.sum((domain.stats.halo_bytes - before.halo_bytes) as f64);
     let mut owned = vec![0usize; domain.size()];
     owned[domain.rank()] = domain.owned();
     for entry in &mut owned {
-        *entry = domain.sum(*entry as f64) as usize;
+        *entry = sum(*entry);
     }
+    let mut compute_seconds = vec![0.0; domain.size()];
+    compute_seconds[domain.rank()] = clock_seconds - communication;
+    for entry in &mut compute_seconds {
+        *entry = domain.sum(*entry);
+    }
+    let name = format!("{case}, {} MPI ranks", domain.size());
+    let mut result = bench::figures(&name, &world, particles, steps, seconds, counts, rebuilds);
     let gathered = domain.gather_to_root(&mut world.particles);
-    let result = BenchResult {
-        case: format!("{case}, {} MPI ranks", domain.size()),
-        particles,
-        steps,
-        threads: world.threads(),
-        ns_per_particle_step: 1e9 * seconds / particle_steps,
-        particle_steps_per_s: particle_steps / seconds,
-        neighbor_rebuilds: world.contacts.rebuilds - rebuilds,
-        // Over all ranks: a pair of an owned particle and a ghost is listed on both.
-        listed_pairs_per_particle: listed / particles as Real,
-        deferred_pairs_per_particle: deferred / particles as Real,
-        contacts_per_particle: touching / particles as Real,
-        stage_seconds: world
-            .timings()
-            .report()
-            .into_iter()
-            .map(|(n, s)| (n.to_string(), s))
-            .collect(),
-        build_bytes_per_particle: None,
-        bytes_per_particle: None,
-        memory_budget: Vec::new(),
-        state_digest: gathered.map(|owned| bench::state_digest(&world.particles, |i| owned[i])),
-    };
+    result.state_digest = gathered.map(|owned| bench::state_digest(&world.particles, |i| owned[i]));
     Ok(RankBench {
         result,
         ranks: domain.size(),
@@ -121,6 +108,7 @@ pub fn run(
         ghosts: domain.sum(domain.ghosts() as f64) as usize,
         halo_bytes_per_step: halo_bytes / steps.max(1) as Real,
         communication_share: domain.max(communication) / seconds,
+        compute_seconds,
         crossings: domain.sum(domain.stats.crossings as f64) as u64,
         lost_springs: domain.sum(domain.stats.lost_springs as f64) as u64,
     })
