@@ -96,7 +96,7 @@ fn dense_bed() -> World {
 #[test]
 fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_and_3_ranks() {
     if std::env::var_os(RANK_CASE).is_some() {
-        return bed_as_rank();
+        return as_rank(dense_bed());
     }
     let mut world = dense_bed();
     for _ in 0..BED_STEPS {
@@ -114,27 +114,8 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
         "only {history} contacts with tangential history"
     );
     let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
-    let test_binary = std::env::current_exe().unwrap();
     for ranks in [1, 2, 3] {
-        let out = Command::new("mpirun")
-            .args([
-                "--allow-run-as-root",
-                "--oversubscribe",
-                "-np",
-                &ranks.to_string(),
-            ])
-            .arg(&test_binary)
-            .args(["--exact", BED, "--nocapture", "--test-threads", "1"])
-            .env(RANK_CASE, "1")
-            .output()
-            .expect("mpirun (openmpi-bin)");
-        let text = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{ranks} ranks: {}\n{text}\n{}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let text = this_test_as_ranks(BED, ranks);
         assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
         assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
         let crossings = count_before(&text, "boundary crossings");
@@ -147,10 +128,101 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
     }
 }
 
-/// One rank of the bed: decomposed at step 0, stepped, gathered; rank 0 prints the digest.
-fn bed_as_rank() {
+/// The test `name` of this binary run as `ranks` ranks of its world; their output.
+fn this_test_as_ranks(name: &str, ranks: usize) -> String {
+    let out = Command::new("mpirun")
+        .args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-np",
+            &ranks.to_string(),
+        ])
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
+        .env(RANK_CASE, "1")
+        .output()
+        .expect("mpirun (openmpi-bin)");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{ranks} ranks: {}\n{text}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+/// Columns of spheres 6 mm across, 15 × 15 of them 40 high (a micrometre apart), with random
+/// sideways velocities of 0.02 m/s, on a floor rising at 0.4 m/s under 40 m/s²: the columns
+/// are pushed up through the slab edges as loaded, buckling chains, and the moving wall
+/// brings the rebuilds forward (its motion counts against the skin on every rank alike).
+fn rising_columns() -> World {
+    let (_, mut walls) = common::dense_bed_of_width(0, 7, false, 0.11);
+    walls.walls[0].velocity = silo_dem::vec3(0.0, 0.0, 0.4);
+    let mut particles = silo_dem::particles::ParticleSet::new();
+    let mut seed = 5u64;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let r = common::RADIUS;
+    for k in 0..15 * 15 * 40 {
+        let (col, row, level) = (k % 15, (k / 15) % 15, k / 225);
+        let at = |c: usize| (c as f64 - 7.0) * 2.2 * r;
+        let velocity = silo_dem::vec3(next(), next(), 0.0) * 0.04;
+        let height = r + 1e-6 + level as f64 * (2.0 * r + 1e-6);
+        particles.add(common::sphere(
+            silo_dem::vec3(at(col), at(row), height),
+            velocity,
+        ));
+    }
+    WorldBuilder::new(common::settings(5.2711e-6, 40.0))
+        .particles(particles)
+        .walls(walls)
+        .materials(common::paper_materials())
+        .threads(1)
+        .build()
+        .unwrap()
+}
+
+const COLUMNS: &str =
+    "a_rising_floor_pushes_columns_through_the_slab_edges_bitwise_as_one_process_on_2_and_3_ranks";
+
+#[test]
+fn a_rising_floor_pushes_columns_through_the_slab_edges_bitwise_as_one_process_on_2_and_3_ranks() {
+    if std::env::var_os(RANK_CASE).is_some() {
+        return as_rank(rising_columns());
+    }
+    let mut world = rising_columns();
+    for _ in 0..BED_STEPS {
+        world.step().unwrap();
+    }
+    let history = world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count();
+    // Measured: 329 touching pairs at the end; 501 crossings carrying 453 springs and wall
+    // slots at 2 ranks, 822 and 471 at 3.
+    assert!(
+        history > 100,
+        "only {history} contacts with tangential history"
+    );
+    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+    for ranks in [2, 3] {
+        let text = this_test_as_ranks(COLUMNS, ranks);
+        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        assert!(count_before(&text, "springs carried") > 0, "{text}");
+    }
+}
+
+/// One rank of `world`: decomposed at step 0, stepped, gathered; rank 0 prints the digest.
+fn as_rank(mut world: World) {
     let universe = mpi::initialize().unwrap();
-    let mut world = dense_bed();
     let mut domain = Domain::new(universe.world(), &mut world).unwrap();
     for _ in 0..BED_STEPS {
         domain.step(&mut world).unwrap();
