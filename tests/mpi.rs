@@ -98,22 +98,8 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
     if std::env::var_os(RANK_CASE).is_some() {
         return as_rank(dense_bed());
     }
-    let mut world = dense_bed();
-    for _ in 0..BED_STEPS {
-        world.step().unwrap();
-    }
-    let history = world
-        .contacts
-        .spring
-        .iter()
-        .filter(|s| s.norm() > 0.0)
-        .count();
     // Measured: 1192 touching pairs at the end (the bed's lower half compacted).
-    assert!(
-        history > 500,
-        "only {history} contacts with tangential history"
-    );
-    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+    let reference = one_process_digest(dense_bed(), 500);
     for ranks in [1, 2, 3] {
         let text = this_test_as_ranks(BED, ranks);
         assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
@@ -195,29 +181,30 @@ fn a_rising_floor_pushes_columns_through_the_slab_edges_bitwise_as_one_process_o
     if std::env::var_os(RANK_CASE).is_some() {
         return as_rank(rising_columns());
     }
-    let mut world = rising_columns();
-    for _ in 0..BED_STEPS {
-        world.step().unwrap();
-    }
-    let history = world
-        .contacts
-        .spring
-        .iter()
-        .filter(|s| s.norm() > 0.0)
-        .count();
     // Measured: 329 touching pairs at the end; 501 crossings carrying 453 springs and wall
     // slots at 2 ranks, 822 and 471 at 3.
-    assert!(
-        history > 100,
-        "only {history} contacts with tangential history"
-    );
-    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+    let reference = one_process_digest(rising_columns(), 100);
     for ranks in [2, 3] {
         let text = this_test_as_ranks(COLUMNS, ranks);
         assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
         assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
         assert!(count_before(&text, "springs carried") > 0, "{text}");
     }
+}
+
+/// `world` stepped in this process: its digest, once more than `touching` pairs carry
+/// tangential history at the end.
+fn one_process_digest(mut world: World, touching: usize) -> String {
+    for _ in 0..BED_STEPS {
+        world.step().unwrap();
+    }
+    let contacts = &world.contacts;
+    let history = contacts.spring.iter().filter(|s| s.norm() > 0.0).count();
+    assert!(
+        history > touching,
+        "only {history} contacts with tangential history"
+    );
+    bench::state_digest(&world.particles, |i| world.particles.is_active(i))
 }
 
 /// One rank of `world`: decomposed at step 0, stepped, gathered; rank 0 prints the digest.
