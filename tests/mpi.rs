@@ -11,7 +11,21 @@ use std::process::{Command, Output};
 
 use silo_dem::bench;
 use silo_dem::domain::Domain;
+use silo_dem::particles::ParticleSet;
+use silo_dem::walls::WallSet;
 use silo_dem::{World, WorldBuilder};
+
+/// `mpirun -np ranks` as root and with more ranks than cores, as CI runs it.
+fn mpirun(ranks: usize) -> Command {
+    let mut command = Command::new("mpirun");
+    command.args([
+        "--allow-run-as-root",
+        "--oversubscribe",
+        "-np",
+        &ranks.to_string(),
+    ]);
+    command
+}
 
 /// `silo-dem ARGS`, as one process (`ranks` None) or under `mpirun -np ranks`.
 fn silo_dem(ranks: Option<usize>, args: &[&str]) -> Output {
@@ -19,14 +33,8 @@ fn silo_dem(ranks: Option<usize>, args: &[&str]) -> Output {
     let mut command = match ranks {
         None => Command::new(binary),
         Some(np) => {
-            let mut c = Command::new("mpirun");
-            c.args([
-                "--allow-run-as-root",
-                "--oversubscribe",
-                "-np",
-                &np.to_string(),
-                binary,
-            ]);
+            let mut c = mpirun(np);
+            c.arg(binary);
             c
         }
     };
@@ -37,16 +45,20 @@ fn silo_dem(ranks: Option<usize>, args: &[&str]) -> Output {
         .expect("mpirun (openmpi-bin) and the silo-dem binary")
 }
 
-fn stdout_of(ranks: Option<usize>, args: &[&str]) -> String {
-    let out = silo_dem(ranks, args);
+/// What a run that must succeed printed (`what` names it in the failure).
+fn stdout_of_success(out: Output, what: &str) -> String {
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
         out.status.success(),
-        "{ranks:?} ranks, {args:?}: {}\n{text}\n{}",
+        "{what}: {}\n{text}\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
     text
+}
+
+fn stdout_of(ranks: Option<usize>, args: &[&str]) -> String {
+    stdout_of_success(silo_dem(ranks, args), &format!("{ranks:?} ranks, {args:?}"))
 }
 
 /// The number before `label` on the line of `key` ("… 12 boundary crossings").
@@ -79,11 +91,9 @@ const BED: &str =
     "a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_and_3_ranks";
 const BED_STEPS: u64 = 5000;
 
-/// 20,000 spheres on a loose lattice with random velocities of 0.1 m/s in a box 0.4 m wide
-/// (9 layers, 7 cm high), under 40 m/s² so that in 5000 steps (26 ms) the whole bed falls a
-/// centimetre through the slab edges and compacts onto the floor into lasting contacts.
-fn dense_bed() -> World {
-    let (particles, walls) = common::dense_bed_of_width(20_000, 7, false, 0.4);
+/// A world of the paper's materials under 40 m/s² (four times g: more happens in a test's
+/// 5000 steps), one thread.
+fn under_40_g(particles: ParticleSet, walls: WallSet) -> World {
     WorldBuilder::new(common::settings(5.2711e-6, 40.0))
         .particles(particles)
         .walls(walls)
@@ -91,6 +101,14 @@ fn dense_bed() -> World {
         .threads(1)
         .build()
         .unwrap()
+}
+
+/// 20,000 spheres on a loose lattice with random velocities of 0.1 m/s in a box 0.4 m wide
+/// (9 layers, 7 cm high), under 40 m/s² so that in 5000 steps (26 ms) the whole bed falls a
+/// centimetre through the slab edges and compacts onto the floor into lasting contacts.
+fn dense_bed() -> World {
+    let (particles, walls) = common::dense_bed_of_width(20_000, 7, false, 0.4);
+    under_40_g(particles, walls)
 }
 
 #[test]
@@ -116,26 +134,13 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
 
 /// The test `name` of this binary run as `ranks` ranks of its world; their output.
 fn this_test_as_ranks(name: &str, ranks: usize) -> String {
-    let out = Command::new("mpirun")
-        .args([
-            "--allow-run-as-root",
-            "--oversubscribe",
-            "-np",
-            &ranks.to_string(),
-        ])
+    let out = mpirun(ranks)
         .arg(std::env::current_exe().unwrap())
         .args(["--exact", name, "--nocapture", "--test-threads", "1"])
         .env(RANK_CASE, "1")
         .output()
         .expect("mpirun (openmpi-bin)");
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{ranks} ranks: {}\n{text}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text
+    stdout_of_success(out, &format!("{ranks} ranks"))
 }
 
 /// Columns of spheres 6 mm across, 15 × 15 of them 40 high (a micrometre apart), with random
@@ -145,7 +150,7 @@ fn this_test_as_ranks(name: &str, ranks: usize) -> String {
 fn rising_columns() -> World {
     let (_, mut walls) = common::dense_bed_of_width(0, 7, false, 0.11);
     walls.walls[0].velocity = silo_dem::vec3(0.0, 0.0, 0.4);
-    let mut particles = silo_dem::particles::ParticleSet::new();
+    let mut particles = ParticleSet::new();
     let mut seed = 5u64;
     let mut next = move || {
         seed = seed
@@ -164,13 +169,7 @@ fn rising_columns() -> World {
             velocity,
         ));
     }
-    WorldBuilder::new(common::settings(5.2711e-6, 40.0))
-        .particles(particles)
-        .walls(walls)
-        .materials(common::paper_materials())
-        .threads(1)
-        .build()
-        .unwrap()
+    under_40_g(particles, walls)
 }
 
 const COLUMNS: &str =
