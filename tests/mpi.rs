@@ -281,3 +281,57 @@ fn threads_with_ranks_and_slabs_thinner_than_the_halo_are_refused() {
         "{stderr}"
     );
 }
+
+/// 3174 spheres of the dense bed in a box 0.2 m wide (6 layers), settled for 8000 steps
+/// under 1000 m/s², then sinking with their floor at 1 m/s (the floor's frame is inertial,
+/// so the settled contacts stay loaded while the whole bed passes down through the slab
+/// edge). The strong gravity keeps the contacts in the upper half closed: measured, of the
+/// 422 contacts with history whose upper sphere lay beyond the lower rank's halo at the
+/// decomposition, 312 were still unbroken when their lower sphere crossed the edge (under
+/// 200 m/s², 1 of 176: the contacts above the edge chatter and reset their springs).
+fn sinking_bed() -> World {
+    let (mut particles, walls) = common::dense_bed_of_width(3174, 11, false, 0.2);
+    // 0.5 m/s random velocities (5 × the bed's): a disordered packing, whose contacts slid
+    // while settling and carry tangential history (a regular one stacks into columns).
+    for u in particles.velocity.iter_mut() {
+        *u *= 5.0;
+    }
+    let mut world = WorldBuilder::new(common::settings(5.2711e-6, 1000.0))
+        .particles(particles)
+        .walls(walls)
+        .materials(common::paper_materials())
+        .threads(1)
+        .build()
+        .unwrap();
+    for _ in 0..8000 {
+        world.step().unwrap();
+    }
+    let sinking = silo_dem::vec3(0.0, 0.0, -1.0);
+    world.walls.walls[0].velocity = sinking;
+    for u in world.particles.velocity.iter_mut() {
+        *u += sinking;
+    }
+    // Decomposing rebuilds the lists (`Domain::new`): the one-process run rebuilds here too.
+    world.refresh_contacts().unwrap();
+    world
+}
+
+const SINKING: &str =
+    "a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bitwise_on_2_ranks";
+
+/// The test of the pair-spring hand-over at migration: without it the receiver keeps the
+/// spring it counted from zero since the upper sphere of a pair entered its halo, and the
+/// digest differs (tried).
+#[test]
+fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bitwise_on_2_ranks() {
+    if std::env::var_os(RANK_CASE).is_some() {
+        return as_rank(sinking_bed());
+    }
+    let reference = one_process_digest(sinking_bed(), 1000);
+    let text = this_test_as_ranks(SINKING, 2);
+    assert_eq!(digest(&text), reference, "2 ranks:\n{text}");
+    assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+    // Measured: all 1587 spheres of the upper slab cross; 7048 springs and wall slots carried.
+    assert!(count_before(&text, "boundary crossings") > 1000, "{text}");
+    assert!(count_before(&text, "springs carried") > 1000, "{text}");
+}
