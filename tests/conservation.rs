@@ -41,13 +41,8 @@ fn elastic_frictionless_gas_in_a_closed_box_conserves_energy() {
         );
     }
     let mut particles = ParticleSet::new();
-    let mut seed = 12345u64;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut draw = uniform(12345);
+    let mut next = move || draw() - 0.5;
     for ix in 0..4 {
         for iy in 0..4 {
             for iz in 0..4 {

@@ -151,13 +151,8 @@ fn rising_columns() -> World {
     let (_, mut walls) = common::dense_bed_of_width(0, 7, false, 0.11);
     walls.walls[0].velocity = silo_dem::vec3(0.0, 0.0, 0.4);
     let mut particles = ParticleSet::new();
-    let mut seed = 5u64;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut draw = common::uniform(5);
+    let mut next = move || draw() - 0.5;
     let r = common::RADIUS;
     for k in 0..15 * 15 * 40 {
         let (col, row, level) = (k % 15, (k / 15) % 15, k / 225);

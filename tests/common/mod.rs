@@ -125,6 +125,17 @@ pub fn analytic_collision(kn: Real, effective_mass: Real, gamma_per_s: Real) -> 
     (tc, (-eta * tc).exp())
 }
 
+/// A 64-bit linear congruential generator (Knuth's MMIX constants): each call advances `state`
+/// and returns a value in [0, 1). Tests need repeatable draws, not good ones.
+pub fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+    move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// A dense random bed of `n` spheres dropped into a box with four side walls and a floor.
 pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
     dense_bed_of_width(n, seed, planar, 0.06)
@@ -132,15 +143,8 @@ pub fn dense_bed(n: usize, seed: u64, planar: bool) -> (ParticleSet, WallSet) {
 
 /// [`dense_bed`] in a box `width` wide.
 pub fn dense_bed_of_width(n: usize, seed: u64, planar: bool, width: f64) -> (ParticleSet, WallSet) {
-    let mut rng = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let mut next = move || {
-        rng = rng
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((rng >> 11) as f64) / ((1u64 << 53) as f64)
-    };
+    let mut next = uniform(seed);
+    next(); // the bed's draws start from the seed mixed once
     let spacing = 2.2 * 0.00375;
     let per_row = (width / spacing) as usize - 1;
     let mut set = ParticleSet::new();
