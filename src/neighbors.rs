@@ -74,6 +74,16 @@ pub struct ContactSet {
     pub reference_position: Vec<Vector3>,
     /// Largest wall-surface displacement since the last rebuild.
     pub wall_motion: Real,
+    /// Force blocks without an active particle at this rebuild
+    /// ([`ContactSet::mark_idle_blocks`]): the pair stage skips them. Rebuilt, not saved.
+    #[serde(skip)]
+    pub idle_blocks: Vec<bool>,
+    /// The idle blocks that were not idle before this rebuild: their forces, torques and
+    /// health are cleared once ([`crate::world::World`] does it after the rebuild).
+    #[serde(skip)]
+    pub newly_idle: Vec<u32>,
+    #[serde(skip)]
+    was_idle: Vec<bool>,
     /// False forces a rebuild before the next force evaluation.
     pub valid: bool,
     pub rebuilds: u64,
@@ -119,6 +129,30 @@ impl ContactSet {
     /// Pairs whose second particle's half is deferred to the gather (see [`force_block`]).
     pub fn deferred_count(&self) -> usize {
         self.deferred_of.len()
+    }
+
+    /// Marks the force blocks without an active particle. Such a block has no listed pair and
+    /// no wall candidate, and its particles' forces only need to stay zero, as the closing
+    /// kick writes them for an inactive particle: on a rank of a decomposed world most blocks
+    /// are like that (the particles other ranks own), and their gravity, zeroing and wall loop
+    /// cost ~20 ns per particle-step, a third of a live particle's. Skipping them changes no
+    /// bit once the newly idle ones are cleared.
+    fn mark_idle_blocks(&mut self, flags: &[u8]) {
+        let block = self.block_size.max(1);
+        std::mem::swap(&mut self.idle_blocks, &mut self.was_idle);
+        let same_blocks = self.was_idle.len() == flags.len().div_ceil(block);
+        self.idle_blocks.clear();
+        self.idle_blocks.extend(
+            flags
+                .chunks(block)
+                .map(|p| p.iter().all(|f| f & crate::particles::flags::ACTIVE == 0)),
+        );
+        self.newly_idle.clear();
+        for (b, &idle) in self.idle_blocks.iter().enumerate() {
+            if idle && !(same_blocks && self.was_idle[b]) {
+                self.newly_idle.push(b as u32);
+            }
+        }
     }
 
     /// Numbers the pairs that cross a force-block boundary, and lists them by second particle.
@@ -190,6 +224,7 @@ impl ContactSet {
         scratch.bin(particles, &grid);
         self.list_pairs(particles, &grid, scratch, had_history);
         self.number_deferred_pairs(n, &mut scratch.particle_cell);
+        self.mark_idle_blocks(&particles.flags[..n]);
         self.list_wall_candidates(particles, walls, had_history, step, scratch)?;
 
         self.reference_position.clear();

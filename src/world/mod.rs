@@ -388,13 +388,7 @@ impl World {
         }
 
         if must_rebuild {
-            self.contacts.rebuild(
-                &self.particles,
-                &self.walls,
-                planar,
-                &mut self.pipeline.neighbor_scratch,
-                self.step_count,
-            )?;
+            self.refresh_contacts()?;
         }
         clock.lap(Stage::Neighbors);
 
@@ -616,7 +610,19 @@ impl World {
             self.settings.planar,
             &mut self.pipeline.neighbor_scratch,
             self.step_count,
-        )
+        )?;
+        // The pair stage skips idle blocks: leave theirs as a step would (inactive: zero).
+        let block = self.contacts.block_size.max(1);
+        let n = self.particles.len();
+        for &b in &self.contacts.newly_idle {
+            let r = b as usize * block..((b as usize + 1) * block).min(n);
+            self.particles.force[r.clone()].fill(Vector3::zeros());
+            self.particles.torque[r.clone()].fill(Vector3::zeros());
+            if let Some(health) = self.pipeline.health.get_mut(r) {
+                health.fill(0.0);
+            }
+        }
+        Ok(())
     }
 
     /// The most overlapping pair, if any pair overlaps.

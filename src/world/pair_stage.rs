@@ -296,6 +296,15 @@ pub(super) struct BlockInputs<'a> {
     pub(super) wall_count: &'a [u8],
     pub(super) state: &'a [u8],
     pub(super) segment_start: &'a [usize],
+    /// [`ContactSet::idle_blocks`](crate::neighbors::ContactSet::idle_blocks).
+    pub(super) idle_blocks: &'a [bool],
+}
+
+impl BlockInputs<'_> {
+    /// Whether block b has nothing to compute (no active particle since the last two rebuilds).
+    pub(super) fn idle(&self, b: usize) -> bool {
+        self.idle_blocks.get(b).copied().unwrap_or(false)
+    }
 }
 
 /// The two force stages: the pairs and walls, block by block, then each particle's deferred
@@ -364,6 +373,7 @@ impl<'a> ForceStage<'a> {
                     wall_count: a.wall_count,
                     state: a.state,
                     segment_start: a.segment_start,
+                    idle_blocks: a.idle_blocks,
                 }
             };
         }
@@ -426,6 +436,9 @@ impl<'a> ForceStage<'a> {
                 wall_offsets: layout.wall_offsets,
             };
             self.block_pass(&inputs!(), part);
+            if a.idle_blocks.get(b).copied().unwrap_or(false) {
+                continue;
+            }
             let finish = FinalizeInputs {
                 position: a.position,
                 radius: a.radius,
@@ -482,7 +495,15 @@ impl<'a> ForceStage<'a> {
             wall_count,
             state,
             segment_start,
+            ..
         } = *shared;
+        if shared.idle(block.first_block) {
+            // Its rows of segment sums are zero already (its particles had no walls when it
+            // last ran); kept so for the tally whatever happens.
+            block.tally.normal_force.fill(0.0);
+            block.tally.force.fill(Vector3::zeros());
+            return;
+        }
         let PairBlock {
             first_particle,
             first_pair,

@@ -138,6 +138,7 @@ struct TeamViews<'a, S: Space> {
     wall_count: &'a [u8],
     reference: &'a [Vector3],
     segment_start: &'a [usize],
+    idle_blocks: &'a [bool],
     /// Particles per run of the kick and drift and of the particle stage.
     run: usize,
     limit_sq: Real,
@@ -180,6 +181,7 @@ impl<'a, S: Space> TeamViews<'a, S> {
             wall_count: a.wall_count,
             reference: a.reference,
             segment_start: a.segment_start,
+            idle_blocks: a.idle_blocks,
             run,
             limit_sq,
             overlap_limit,
@@ -233,6 +235,7 @@ impl<'a, S: Space> TeamViews<'a, S> {
             wall_count: self.wall_count,
             state: self.state,
             segment_start: self.segment_start,
+            idle_blocks: self.idle_blocks,
         };
         let layout = &self.layout;
         let span = layout.span(b);
@@ -319,6 +322,7 @@ pub(super) struct StageArrays<'a> {
     pub(super) segment_start: &'a [usize],
     pub(super) tally_normal: &'a mut [Real],
     pub(super) tally_force: &'a mut [Vector3],
+    pub(super) idle_blocks: &'a [bool],
 }
 
 impl<'a> StageArrays<'a> {
@@ -360,6 +364,7 @@ impl<'a> StageArrays<'a> {
             segment_start: &tally.segment_start,
             tally_normal: &mut tally.normal_force,
             tally_force: &mut tally.force,
+            idle_blocks: &contacts.idle_blocks,
         }
     }
 }
