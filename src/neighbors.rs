@@ -121,6 +121,13 @@ impl ContactSet {
         self.deferred_of.len()
     }
 
+    /// Numbers the deferred pairs of lists not made by [`Self::rebuild`] (gathered over ranks,
+    /// or restricted to a rank's particles).
+    #[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+    pub(crate) fn renumber_deferred_pairs(&mut self, n: usize) {
+        self.number_deferred_pairs(n, &mut Vec::new());
+    }
+
     /// Numbers the pairs that cross a force-block boundary, and lists them by second particle.
     fn number_deferred_pairs(&mut self, n: usize, cursor: &mut Vec<u32>) {
         let block = force_block(n);

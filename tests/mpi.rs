@@ -134,10 +134,16 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
 
 /// The test `name` of this binary run as `ranks` ranks of its world; their output.
 fn this_test_as_ranks(name: &str, ranks: usize) -> String {
+    this_test_as_ranks_with(name, ranks, &[])
+}
+
+/// As [`this_test_as_ranks`], with `env` set in the ranks' environment.
+fn this_test_as_ranks_with(name: &str, ranks: usize, env: &[(&str, &std::ffi::OsStr)]) -> String {
     let out = mpirun(ranks)
         .arg(std::env::current_exe().unwrap())
         .args(["--exact", name, "--nocapture", "--test-threads", "1"])
         .env(RANK_CASE, "1")
+        .envs(env.iter().copied())
         .output()
         .expect("mpirun (openmpi-bin)");
     stdout_of_success(out, &format!("{ranks} ranks"))
@@ -285,7 +291,12 @@ fn threads_with_ranks_and_slabs_thinner_than_the_halo_are_refused() {
 /// decomposition, 312 were still unbroken when their lower sphere crossed the edge (under
 /// 200 m/s², 1 of 176: the contacts above the edge chatter and reset their springs).
 fn sinking_bed() -> World {
-    let (mut particles, walls) = common::dense_bed_of_width(3174, 11, false, 0.2);
+    sinking_bed_of(3174, 0.2)
+}
+
+/// `n` spheres of the dense bed in a box `width` wide, settled, sinking (see [`sinking_bed`]).
+fn sinking_bed_of(n: usize, width: f64) -> World {
+    let (mut particles, walls) = common::dense_bed_of_width(n, 11, false, width);
     // 0.5 m/s random velocities (5 × the bed's): a disordered packing, whose contacts slid
     // while settling and carry tangential history (a regular one stacks into columns).
     for u in particles.velocity.iter_mut() {
@@ -329,4 +340,119 @@ fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bit
     // Measured: all 1587 spheres of the upper slab cross; 7048 springs and wall slots carried.
     assert!(count_before(&text, "boundary crossings") > 1000, "{text}");
     assert!(count_before(&text, "springs carried") > 1000, "{text}");
+}
+
+const CHECKPOINT: &str =
+    "a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
+/// Set in the ranks' environment: the checkpoint test's directory, and which phase to run.
+const CHECKPOINT_DIR: &str = "SILO_DEM_MPI_CHECKPOINT_DIR";
+const CHECKPOINT_PHASE: &str = "SILO_DEM_MPI_CHECKPOINT_PHASE";
+/// Steps before the checkpoint (at 2 ranks) and after it (at 3).
+const BEFORE_CHECKPOINT: u64 = 2500;
+const AFTER_CHECKPOINT: u64 = 2500;
+
+/// 3468 spheres in a box 0.15 m wide (12 layers) settled under 1000 m/s² and sinking with
+/// their floor (see [`sinking_bed`]): a bed tall enough for three slabs a halo thick.
+fn tall_sinking_bed() -> World {
+    sinking_bed_of(3468, 0.15)
+}
+
+/// A settled bed sinking with its floor (its contacts last across the checkpoint), written by
+/// one process, stepped at 2 ranks from that file and checkpointed, then continued at 3 ranks
+/// from the 2-rank file: the 2-rank file is byte for byte the one one process writes at that
+/// step, and the 3-rank run ends with the digest of one process that never stopped. With the
+/// pair springs or the wall-slot springs zeroed in the gather, the digest differs; with the
+/// loaded lists rebuilt instead of restricted, the file does (its rebuild count) (tried).
+#[test]
+fn a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks()
+{
+    if let Some(dir) = std::env::var_os(CHECKPOINT_DIR) {
+        let phase = std::env::var(CHECKPOINT_PHASE).unwrap();
+        return checkpoint_phase_as_rank(std::path::Path::new(&dir), &phase);
+    }
+    let dir = std::env::temp_dir().join(format!("silo-dem-mpi-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut world = tall_sinking_bed();
+    world.save_checkpoint(&dir.join("settled.ckpt")).unwrap();
+    for _ in 0..BEFORE_CHECKPOINT {
+        world.step().unwrap();
+    }
+    take_wall_averages(&mut world);
+    world
+        .save_checkpoint(&dir.join("one-process.ckpt"))
+        .unwrap();
+    let springs_at_checkpoint = world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count();
+    for _ in 0..AFTER_CHECKPOINT {
+        world.step().unwrap();
+    }
+    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+    // Measured: 6954 pairs with tangential history at the checkpoint (the settled bed).
+    assert!(springs_at_checkpoint > 1000, "{springs_at_checkpoint}");
+
+    let env = |phase: &'static str| {
+        [
+            (CHECKPOINT_DIR, dir.as_os_str()),
+            (CHECKPOINT_PHASE, phase.as_ref()),
+        ]
+    };
+    let written = this_test_as_ranks_with(CHECKPOINT, 2, &env("write"));
+    let continued = this_test_as_ranks_with(CHECKPOINT, 3, &env("continue"));
+    assert_eq!(digest(&continued), reference, "3 ranks:\n{continued}");
+    let one = std::fs::read(dir.join("one-process.ckpt")).unwrap();
+    let two = std::fs::read(dir.join("two-ranks.ckpt")).unwrap();
+    let first_difference = one.iter().zip(&two).position(|(a, b)| a != b);
+    assert!(
+        one == two,
+        "the 2-rank checkpoint ({} bytes) differs from one process's ({} bytes), first at byte {first_difference:?}",
+        two.len(),
+        one.len()
+    );
+    for text in [&written, &continued] {
+        assert_eq!(count_before(text, "springs lost"), 0, "{text}");
+        assert!(count_before(text, "boundary crossings") > 100, "{text}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The sums since the last sample taken, as an output sample does. Over ranks they are rank
+/// 0's own until the tallies are reduced every step; taken here, the checkpoints compare the
+/// rest of the walls' state (the last step's sums are gathered).
+fn take_wall_averages(world: &mut World) {
+    for wall in &mut world.walls.walls {
+        wall.take_average();
+    }
+}
+
+/// One rank of the checkpoint test: "write" loads the one-process file, steps and writes the
+/// gathered checkpoint; "continue" loads that and steps on, and rank 0 prints the digest.
+fn checkpoint_phase_as_rank(dir: &std::path::Path, phase: &str) {
+    let universe = mpi::initialize().unwrap();
+    let (from, steps) = match phase {
+        "write" => ("settled.ckpt", BEFORE_CHECKPOINT),
+        _ => ("two-ranks.ckpt", AFTER_CHECKPOINT),
+    };
+    let mut world = World::load_checkpoint(&dir.join(from), 1).unwrap();
+    let mut domain = Domain::new(universe.world(), &mut world).unwrap();
+    for _ in 0..steps {
+        domain.step(&mut world).unwrap();
+    }
+    let crossings = domain.sum(domain.stats.crossings as f64);
+    let lost = domain.sum(domain.stats.lost_springs as f64);
+    if phase == "write" {
+        take_wall_averages(&mut world);
+        domain
+            .save_checkpoint(&mut world, &dir.join("two-ranks.ckpt"))
+            .unwrap();
+    }
+    if let Some(owned) = domain.gather_to_root(&mut world.particles) {
+        println!(
+            "state digest: {}\n{crossings} boundary crossings, {lost} springs lost",
+            bench::state_digest(&world.particles, |i| owned[i])
+        );
+    }
 }

@@ -1,7 +1,8 @@
 //! One 3D world over MPI ranks (feature `mpi`): slabs along z, the silo axis
 //! ([`partition`]), each rank owning the particles of its slab and holding copies (ghosts) of
 //! its neighbours' within the halo ([`halo`]), handing particles over with their contact
-//! history at a rebuild ([`migration`]), and gathering to rank 0 ([`reduction`]).
+//! history at a rebuild ([`migration`]), gathering to rank 0 ([`reduction`]), and writing
+//! and loading checkpoints in the one-process format ([`checkpoint`]).
 //!
 //! Every rank keeps the whole world's arrays, indexed by global id (particles are never
 //! removed, so an index is an id); the particles that are neither owned nor ghosts are
@@ -14,11 +15,13 @@
 //! order. See docs/mpi.md for the design and the measured figures.
 
 pub mod bench;
+mod checkpoint;
 mod halo;
 mod migration;
 mod partition;
 mod reduction;
 
+pub use checkpoint::GatheredWorld;
 pub use partition::Slabs;
 
 use std::time::Instant;
@@ -27,7 +30,7 @@ use mpi::collective::SystemOperation;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
-use crate::error::StepError;
+use crate::error::{CheckpointError, StepError};
 use crate::math::Real;
 use crate::neighbors::ContactSet;
 use crate::particles::ParticleSet;
@@ -54,6 +57,8 @@ pub enum DomainError {
     },
     #[error("rank {rank}: {source}")]
     Step { rank: usize, source: StepError },
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
 }
 
 /// Counts of a decomposed run, per rank.
@@ -89,9 +94,9 @@ pub struct Domain {
 }
 
 impl Domain {
-    /// Decomposes `world` (the same world on every rank, as built) over the ranks of `comm`
-    /// at equal particle counts. Refuses a rank count that leaves a slab thinner than the
-    /// halo. Collective.
+    /// Decomposes `world` (the same world on every rank, as built or loaded from a
+    /// checkpoint) over the ranks of `comm` at equal particle counts. Refuses a rank count
+    /// that leaves a slab thinner than the halo. Collective.
     pub fn new(comm: SimpleCommunicator, world: &mut World) -> Result<Domain, DomainError> {
         let (rank, size) = (comm.rank() as usize, comm.size() as usize);
         let particles = &world.particles;
@@ -125,9 +130,13 @@ impl Domain {
             stats: DomainStats::default(),
         };
         domain.renew_ghosts(&mut world.particles);
-        world
-            .refresh_contacts()
-            .map_err(|source| DomainError::Step { rank, source })?;
+        // Valid lists (a world built or loaded) are restricted, not rebuilt: the ranks then
+        // rebuild at the steps one process does, and a loaded world's history is kept whole.
+        if !domain.restrict_lists(&world.particles, &mut world.contacts) {
+            world
+                .refresh_contacts()
+                .map_err(|source| DomainError::Step { rank, source })?;
+        }
         Ok(domain)
     }
 
