@@ -342,66 +342,110 @@ fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bit
     assert!(count_before(&text, "springs carried") > 1000, "{text}");
 }
 
-const CHECKPOINT: &str =
-    "a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
-/// Set in the ranks' environment: the checkpoint test's directory, and which phase to run.
-const CHECKPOINT_DIR: &str = "SILO_DEM_MPI_CHECKPOINT_DIR";
-const CHECKPOINT_PHASE: &str = "SILO_DEM_MPI_CHECKPOINT_PHASE";
-/// Steps before the checkpoint (at 2 ranks) and after it (at 3).
-const BEFORE_CHECKPOINT: u64 = 2500;
-const AFTER_CHECKPOINT: u64 = 2500;
-
 /// 3468 spheres in a box 0.15 m wide (12 layers) settled under 1000 m/s² and sinking with
 /// their floor (see [`sinking_bed`]): a bed tall enough for three slabs a halo thick.
 fn tall_sinking_bed() -> World {
     sinking_bed_of(3468, 0.15)
 }
 
+const CHECKPOINT: &str =
+    "a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
+/// Set in the ranks' environment: the checkpoint test's directory, which phase to run and
+/// its steps.
+const CHECKPOINT_DIR: &str = "SILO_DEM_MPI_CHECKPOINT_DIR";
+const CHECKPOINT_PHASE: &str = "SILO_DEM_MPI_CHECKPOINT_PHASE";
+const CHECKPOINT_STEPS: &str = "SILO_DEM_MPI_CHECKPOINT_STEPS";
+
 /// A settled bed sinking with its floor (its contacts last across the checkpoint), written by
 /// one process, stepped at 2 ranks from that file and checkpointed, then continued at 3 ranks
-/// from the 2-rank file: the 2-rank file is byte for byte the one one process writes at that
+/// from the 2-rank file: the 2-rank file is byte for byte the file one process writes at that
 /// step, and the 3-rank run ends with the digest of one process that never stopped. With the
 /// pair springs or the wall-slot springs zeroed in the gather, the digest differs; with the
 /// loaded lists rebuilt instead of restricted, the file does (its rebuild count) (tried).
 #[test]
 fn a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks()
 {
-    if let Some(dir) = std::env::var_os(CHECKPOINT_DIR) {
-        let phase = std::env::var(CHECKPOINT_PHASE).unwrap();
-        return checkpoint_phase_as_rank(std::path::Path::new(&dir), &phase);
+    if std::env::var_os(CHECKPOINT_DIR).is_some() {
+        return checkpoint_phase_as_rank();
     }
-    let dir = std::env::temp_dir().join(format!("silo-dem-mpi-ckpt-{}", std::process::id()));
+    // Measured: 6954 pairs with tangential history at the checkpoint (the settled bed);
+    // 1081 crossings at 2 ranks, 2579 at 3.
+    written_at_2_ranks_and_continued_at_3(CHECKPOINT, tall_sinking_bed(), [2500, 2500], 1000, 100);
+}
+
+const CYLINDER_CHECKPOINT: &str =
+    "the_cylinder_with_its_insert_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
+
+/// The cylindrical silo with its cone insert (curved walls, four pressure sectors: walls of
+/// several segments), its lattice fill collapsing onto the hopper and the insert: the same
+/// test as the settled bed's.
+#[test]
+fn the_cylinder_with_its_insert_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks(
+) {
+    if std::env::var_os(CHECKPOINT_DIR).is_some() {
+        return checkpoint_phase_as_rank();
+    }
+    // Measured: 3203 pairs with tangential history at the checkpoint; 32 crossings at 2
+    // ranks, 27 at 3. With the pair springs zeroed in the gather the digest differs; with the
+    // last step's wall-segment sums left as rank 0's, the file (tried).
+    let mut world = bench::cylinder_silo(CYLINDER_PARTICLES, 1).unwrap().world;
+    // The lattice falls onto the hopper and the insert first, in this process only.
+    for _ in 0..15000 {
+        world.step().unwrap();
+    }
+    written_at_2_ranks_and_continued_at_3(CYLINDER_CHECKPOINT, world, [4000, 4000], 1000, 10);
+}
+
+const CYLINDER_PARTICLES: usize = 4000;
+
+/// `world` written by one process, loaded at 2 ranks, stepped `steps[0]` times and
+/// checkpointed there, loaded at 3 ranks from that file and stepped `steps[1]` times: the
+/// 2-rank file must be one process's at that step, the end one process's digest; more than
+/// `touching` pairs carry tangential history at the checkpoint, and each run has more than
+/// `crossings` boundary crossings. `name`: the calling test.
+fn written_at_2_ranks_and_continued_at_3(
+    name: &str,
+    mut world: World,
+    steps: [u64; 2],
+    touching: usize,
+    crossings: u64,
+) {
+    let dir = std::env::temp_dir().join(format!("silo-dem-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let mut world = tall_sinking_bed();
-    world.save_checkpoint(&dir.join("settled.ckpt")).unwrap();
-    for _ in 0..BEFORE_CHECKPOINT {
+    world.save_checkpoint(&dir.join("start.ckpt")).unwrap();
+    for _ in 0..steps[0] {
         world.step().unwrap();
     }
     take_wall_averages(&mut world);
     world
         .save_checkpoint(&dir.join("one-process.ckpt"))
         .unwrap();
-    let springs_at_checkpoint = world
+    let history = world
         .contacts
         .spring
         .iter()
         .filter(|s| s.norm() > 0.0)
         .count();
-    for _ in 0..AFTER_CHECKPOINT {
+    assert!(
+        history > touching,
+        "only {history} contacts with tangential history"
+    );
+    for _ in 0..steps[1] {
         world.step().unwrap();
     }
     let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
-    // Measured: 6954 pairs with tangential history at the checkpoint (the settled bed).
-    assert!(springs_at_checkpoint > 1000, "{springs_at_checkpoint}");
 
-    let env = |phase: &'static str| {
-        [
+    let run = |ranks: usize, phase: &str, steps: u64| {
+        let steps = steps.to_string();
+        let env = [
             (CHECKPOINT_DIR, dir.as_os_str()),
             (CHECKPOINT_PHASE, phase.as_ref()),
-        ]
+            (CHECKPOINT_STEPS, steps.as_ref()),
+        ];
+        this_test_as_ranks_with(name, ranks, &env)
     };
-    let written = this_test_as_ranks_with(CHECKPOINT, 2, &env("write"));
-    let continued = this_test_as_ranks_with(CHECKPOINT, 3, &env("continue"));
+    let written = run(2, "write", steps[0]);
+    let continued = run(3, "continue", steps[1]);
     assert_eq!(digest(&continued), reference, "3 ranks:\n{continued}");
     let one = std::fs::read(dir.join("one-process.ckpt")).unwrap();
     let two = std::fs::read(dir.join("two-ranks.ckpt")).unwrap();
@@ -414,7 +458,10 @@ fn a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_b
     );
     for text in [&written, &continued] {
         assert_eq!(count_before(text, "springs lost"), 0, "{text}");
-        assert!(count_before(text, "boundary crossings") > 100, "{text}");
+        assert!(
+            count_before(text, "boundary crossings") > crossings,
+            "{text}"
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -428,13 +475,17 @@ fn take_wall_averages(world: &mut World) {
     }
 }
 
-/// One rank of the checkpoint test: "write" loads the one-process file, steps and writes the
-/// gathered checkpoint; "continue" loads that and steps on, and rank 0 prints the digest.
-fn checkpoint_phase_as_rank(dir: &std::path::Path, phase: &str) {
+/// One rank of a checkpoint test: "write" loads the one-process file, steps and writes the
+/// gathered checkpoint; "continue" loads that and steps on; rank 0 prints the digest.
+fn checkpoint_phase_as_rank() {
+    let dir = std::path::PathBuf::from(std::env::var_os(CHECKPOINT_DIR).unwrap());
+    let phase = std::env::var(CHECKPOINT_PHASE).unwrap();
+    let steps: u64 = std::env::var(CHECKPOINT_STEPS).unwrap().parse().unwrap();
     let universe = mpi::initialize().unwrap();
-    let (from, steps) = match phase {
-        "write" => ("settled.ckpt", BEFORE_CHECKPOINT),
-        _ => ("two-ranks.ckpt", AFTER_CHECKPOINT),
+    let from = if phase == "write" {
+        "start.ckpt"
+    } else {
+        "two-ranks.ckpt"
     };
     let mut world = World::load_checkpoint(&dir.join(from), 1).unwrap();
     let mut domain = Domain::new(universe.world(), &mut world).unwrap();
