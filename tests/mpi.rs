@@ -317,7 +317,8 @@ fn sinking_bed_of(n: usize, width: f64) -> World {
     for u in world.particles.velocity.iter_mut() {
         *u += sinking;
     }
-    // Decomposing rebuilds the lists (`Domain::new`): the one-process run rebuilds here too.
+    // Lists rebuilt at the start of the sinking, in the one-process run and in the world
+    // the ranks decompose alike (`Domain::new` restricts valid lists, it does not rebuild).
     world.refresh_contacts().unwrap();
     world
 }
