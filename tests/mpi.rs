@@ -134,10 +134,16 @@ fn a_dense_bed_of_20000_spheres_over_5000_steps_is_bitwise_one_process_on_1_2_an
 
 /// The test `name` of this binary run as `ranks` ranks of its world; their output.
 fn this_test_as_ranks(name: &str, ranks: usize) -> String {
+    this_test_as_ranks_with(name, ranks, &[])
+}
+
+/// As [`this_test_as_ranks`], with `env` set in the ranks' environment.
+fn this_test_as_ranks_with(name: &str, ranks: usize, env: &[(&str, &std::ffi::OsStr)]) -> String {
     let out = mpirun(ranks)
         .arg(std::env::current_exe().unwrap())
         .args(["--exact", name, "--nocapture", "--test-threads", "1"])
         .env(RANK_CASE, "1")
+        .envs(env.iter().copied())
         .output()
         .expect("mpirun (openmpi-bin)");
     stdout_of_success(out, &format!("{ranks} ranks"))
@@ -285,7 +291,12 @@ fn threads_with_ranks_and_slabs_thinner_than_the_halo_are_refused() {
 /// decomposition, 312 were still unbroken when their lower sphere crossed the edge (under
 /// 200 m/s², 1 of 176: the contacts above the edge chatter and reset their springs).
 fn sinking_bed() -> World {
-    let (mut particles, walls) = common::dense_bed_of_width(3174, 11, false, 0.2);
+    sinking_bed_of(3174, 0.2)
+}
+
+/// `n` spheres of the dense bed in a box `width` wide, settled, sinking (see [`sinking_bed`]).
+fn sinking_bed_of(n: usize, width: f64) -> World {
+    let (mut particles, walls) = common::dense_bed_of_width(n, 11, false, width);
     // 0.5 m/s random velocities (5 × the bed's): a disordered packing, whose contacts slid
     // while settling and carry tangential history (a regular one stacks into columns).
     for u in particles.velocity.iter_mut() {
@@ -306,7 +317,8 @@ fn sinking_bed() -> World {
     for u in world.particles.velocity.iter_mut() {
         *u += sinking;
     }
-    // Decomposing rebuilds the lists (`Domain::new`): the one-process run rebuilds here too.
+    // Lists rebuilt at the start of the sinking, in the one-process run and in the world
+    // the ranks decompose alike (`Domain::new` restricts valid lists, it does not rebuild).
     world.refresh_contacts().unwrap();
     world
 }
@@ -329,4 +341,170 @@ fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bit
     // Measured: all 1587 spheres of the upper slab cross; 7048 springs and wall slots carried.
     assert!(count_before(&text, "boundary crossings") > 1000, "{text}");
     assert!(count_before(&text, "springs carried") > 1000, "{text}");
+}
+
+/// 3468 spheres in a box 0.15 m wide (12 layers) settled under 1000 m/s² and sinking with
+/// their floor (see [`sinking_bed`]): a bed tall enough for three slabs a halo thick.
+fn tall_sinking_bed() -> World {
+    sinking_bed_of(3468, 0.15)
+}
+
+const CHECKPOINT: &str =
+    "a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
+/// Set in the ranks' environment: the checkpoint test's directory, which phase to run and
+/// its steps.
+const CHECKPOINT_DIR: &str = "SILO_DEM_MPI_CHECKPOINT_DIR";
+const CHECKPOINT_PHASE: &str = "SILO_DEM_MPI_CHECKPOINT_PHASE";
+const CHECKPOINT_STEPS: &str = "SILO_DEM_MPI_CHECKPOINT_STEPS";
+
+/// A settled bed sinking with its floor (its contacts last across the checkpoint), written by
+/// one process, stepped at 2 ranks from that file and checkpointed, then continued at 3 ranks
+/// from the 2-rank file: the 2-rank file is byte for byte the file one process writes at that
+/// step, and the 3-rank run ends with the digest of one process that never stopped. With the
+/// pair springs or the wall-slot springs zeroed in the gather, the digest differs; with the
+/// loaded lists rebuilt instead of restricted, the file does (its rebuild count) (tried).
+#[test]
+fn a_settled_bed_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks()
+{
+    if std::env::var_os(CHECKPOINT_DIR).is_some() {
+        return checkpoint_phase_as_rank();
+    }
+    // Measured: 6954 pairs with tangential history at the checkpoint (the settled bed);
+    // 1081 crossings at 2 ranks, 2579 at 3.
+    written_at_2_ranks_and_continued_at_3(CHECKPOINT, tall_sinking_bed(), [2500, 2500], 1000, 100);
+}
+
+const CYLINDER_CHECKPOINT: &str =
+    "the_cylinder_with_its_insert_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks";
+
+/// The cylindrical silo with its cone insert (curved walls, four pressure sectors: walls of
+/// several segments), its lattice fill collapsing onto the hopper and the insert: the same
+/// test as the settled bed's.
+#[test]
+fn the_cylinder_with_its_insert_checkpointed_at_2_ranks_is_the_one_process_file_and_continues_bitwise_at_3_ranks(
+) {
+    if std::env::var_os(CHECKPOINT_DIR).is_some() {
+        return checkpoint_phase_as_rank();
+    }
+    // Measured: 3203 pairs with tangential history at the checkpoint; 32 crossings at 2
+    // ranks, 27 at 3. With the pair springs zeroed in the gather the digest differs; with the
+    // last step's wall-segment sums left as rank 0's, the file (tried).
+    let mut world = bench::cylinder_silo(CYLINDER_PARTICLES, 1).unwrap().world;
+    // The lattice falls onto the hopper and the insert first, in this process only.
+    for _ in 0..15000 {
+        world.step().unwrap();
+    }
+    written_at_2_ranks_and_continued_at_3(CYLINDER_CHECKPOINT, world, [4000, 4000], 1000, 10);
+}
+
+const CYLINDER_PARTICLES: usize = 4000;
+
+/// `world` written by one process, loaded at 2 ranks, stepped `steps[0]` times and
+/// checkpointed there, loaded at 3 ranks from that file and stepped `steps[1]` times: the
+/// 2-rank file must be one process's at that step, the end one process's digest; more than
+/// `touching` pairs carry tangential history at the checkpoint, and each run has more than
+/// `crossings` boundary crossings. `name`: the calling test.
+fn written_at_2_ranks_and_continued_at_3(
+    name: &str,
+    mut world: World,
+    steps: [u64; 2],
+    touching: usize,
+    crossings: u64,
+) {
+    let dir = std::env::temp_dir().join(format!("silo-dem-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    world.save_checkpoint(&dir.join("start.ckpt")).unwrap();
+    for _ in 0..steps[0] {
+        world.step().unwrap();
+    }
+    take_wall_averages(&mut world);
+    world
+        .save_checkpoint(&dir.join("one-process.ckpt"))
+        .unwrap();
+    let history = world
+        .contacts
+        .spring
+        .iter()
+        .filter(|s| s.norm() > 0.0)
+        .count();
+    assert!(
+        history > touching,
+        "only {history} contacts with tangential history"
+    );
+    for _ in 0..steps[1] {
+        world.step().unwrap();
+    }
+    let reference = bench::state_digest(&world.particles, |i| world.particles.is_active(i));
+
+    let run = |ranks: usize, phase: &str, steps: u64| {
+        let steps = steps.to_string();
+        let env = [
+            (CHECKPOINT_DIR, dir.as_os_str()),
+            (CHECKPOINT_PHASE, phase.as_ref()),
+            (CHECKPOINT_STEPS, steps.as_ref()),
+        ];
+        this_test_as_ranks_with(name, ranks, &env)
+    };
+    let written = run(2, "write", steps[0]);
+    let continued = run(3, "continue", steps[1]);
+    assert_eq!(digest(&continued), reference, "3 ranks:\n{continued}");
+    let one = std::fs::read(dir.join("one-process.ckpt")).unwrap();
+    let two = std::fs::read(dir.join("two-ranks.ckpt")).unwrap();
+    let first_difference = one.iter().zip(&two).position(|(a, b)| a != b);
+    assert!(
+        one == two,
+        "the 2-rank checkpoint ({} bytes) differs from one process's ({} bytes), first at byte {first_difference:?}",
+        two.len(),
+        one.len()
+    );
+    for text in [&written, &continued] {
+        assert_eq!(count_before(text, "springs lost"), 0, "{text}");
+        assert!(
+            count_before(text, "boundary crossings") > crossings,
+            "{text}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The sums since the last sample taken, as an output sample does. Over ranks they are rank
+/// 0's own until the tallies are reduced every step; taken here, the checkpoints compare the
+/// rest of the walls' state (the last step's sums are gathered).
+fn take_wall_averages(world: &mut World) {
+    for wall in &mut world.walls.walls {
+        wall.take_average();
+    }
+}
+
+/// One rank of a checkpoint test: "write" loads the one-process file, steps and writes the
+/// gathered checkpoint; "continue" loads that and steps on; rank 0 prints the digest.
+fn checkpoint_phase_as_rank() {
+    let dir = std::path::PathBuf::from(std::env::var_os(CHECKPOINT_DIR).unwrap());
+    let phase = std::env::var(CHECKPOINT_PHASE).unwrap();
+    let steps: u64 = std::env::var(CHECKPOINT_STEPS).unwrap().parse().unwrap();
+    let universe = mpi::initialize().unwrap();
+    let from = if phase == "write" {
+        "start.ckpt"
+    } else {
+        "two-ranks.ckpt"
+    };
+    let mut world = World::load_checkpoint(&dir.join(from), 1).unwrap();
+    let mut domain = Domain::new(universe.world(), &mut world).unwrap();
+    for _ in 0..steps {
+        domain.step(&mut world).unwrap();
+    }
+    let crossings = domain.sum(domain.stats.crossings as f64);
+    let lost = domain.sum(domain.stats.lost_springs as f64);
+    if phase == "write" {
+        take_wall_averages(&mut world);
+        domain
+            .save_checkpoint(&mut world, &dir.join("two-ranks.ckpt"))
+            .unwrap();
+    }
+    if let Some(owned) = domain.gather_to_root(&mut world.particles) {
+        println!(
+            "state digest: {}\n{crossings} boundary crossings, {lost} springs lost",
+            bench::state_digest(&world.particles, |i| owned[i])
+        );
+    }
 }
