@@ -11,7 +11,7 @@ use crate::config::{Config, ParameterValue, SiloGeometry};
 use crate::error::ConfigError;
 use crate::math::Real;
 use crate::measure::{self, VelocityField};
-use crate::scenario::silo::{FillSettling, InsertShape, Silo, SiloError};
+use crate::scenario::silo::{FillCache, FillSettling, InsertShape, Silo, SiloError};
 use crate::silo_figures::{self as output, ParticleFrame};
 use crate::snapshot::Telemetry;
 
@@ -21,6 +21,9 @@ pub enum SimulateError {
     Silo(#[from] SiloError),
     #[error(transparent)]
     OutputPath(#[from] crate::output_path::OutputPathError),
+    #[cfg(feature = "mpi")]
+    #[error(transparent)]
+    Domain(#[from] crate::domain::DomainError),
     #[error("cannot write {path}: {source}")]
     Output {
         path: String,
@@ -180,9 +183,18 @@ impl Run {
     /// [`Run::start`] with the fill shown on `progress`: its percent is how far the settling
     /// rule is from holding ([`crate::progress::SettleProgress`]), or the time toward the cap.
     pub fn start_showing(config: &Config, progress: &mut Progress) -> Result<Self, SiloError> {
+        Self::start_showing_with_cache(config, progress, FillCache::READ_WRITE)
+    }
+
+    /// As [`Run::start_showing`], reading and writing the fill cache as `cache` allows.
+    pub fn start_showing_with_cache(
+        config: &Config,
+        progress: &mut Progress,
+        cache: FillCache,
+    ) -> Result<Self, SiloError> {
         let mut settle =
             crate::progress::SettleProgress::new(crate::progress::SettleRule::of(&config.fill));
-        let run = Self::start(config, |t, s| {
+        let run = Self::start_with_cache(config, cache, |t, s| {
             let done = settle.fraction(t, s.mean_kinetic_energy_j, settle_changes(s));
             progress.update("fill", t, Some(done), &settle_detail(s));
         });
@@ -193,10 +205,18 @@ impl Run {
     /// Fills (or loads the fill) and removes the plug.
     pub fn start(
         config: &Config,
+        fill_progress: impl FnMut(Real, &FillSettling),
+    ) -> Result<Self, SiloError> {
+        Self::start_with_cache(config, FillCache::READ_WRITE, fill_progress)
+    }
+
+    fn start_with_cache(
+        config: &Config,
+        cache: FillCache,
         mut fill_progress: impl FnMut(Real, &FillSettling),
     ) -> Result<Self, SiloError> {
         let clock = Instant::now();
-        let mut silo = Silo::filled(config, &mut fill_progress)?;
+        let mut silo = Silo::filled_with_cache(config, &mut fill_progress, cache)?;
         let fill_wall_seconds = clock.elapsed().as_secs_f64();
         silo.world.reset_timings();
         // Discard what the walls saw while settling.
@@ -290,9 +310,19 @@ impl Run {
 
     /// Advances one step; returns the telemetry when an output interval closed.
     pub fn step(&mut self) -> Result<Option<Telemetry>, SiloError> {
-        let clock = Instant::now();
         let active = self.silo.world.particles.active_count() as u64;
-        self.silo.step()?;
+        Ok(self.advance(active, Silo::step)?.then(|| self.output()))
+    }
+
+    /// One step taken by `step` (the silo's own, or an MPI rank's part of it) over `active`
+    /// particles; returns whether an output interval closed (then [`Run::output`] closes it).
+    pub(crate) fn advance<E>(
+        &mut self,
+        active: u64,
+        step: impl FnOnce(&mut Silo) -> Result<(), E>,
+    ) -> Result<bool, E> {
+        let clock = Instant::now();
+        step(&mut self.silo)?;
         self.solver_seconds += clock.elapsed().as_secs_f64();
         self.particle_steps += active;
         if self.silo.discharge.particles > 0
@@ -307,14 +337,14 @@ impl Run {
         }
         self.steps_since_output += 1;
         if self.steps_since_output < self.interval_steps {
-            return Ok(None);
+            return Ok(false);
         }
         self.steps_since_output = 0;
-        Ok(Some(self.output()))
+        Ok(true)
     }
 
     /// Closes an output interval: pressures, discharge, insert, velocity sample, frames.
-    fn output(&mut self) -> Telemetry {
+    pub(crate) fn output(&mut self) -> Telemetry {
         let window = self.silo.config.measure.output_interval_s;
         let wall_pressure = if self.silo.config.silo.geometry == SiloGeometry::Cylindrical {
             let (snapshot, sectors) = measure::hopper_ring_pressure(&mut self.silo, window);
@@ -771,6 +801,80 @@ pub fn simulate(
     simulate_with(config, options, on_telemetry, |_| true)
 }
 
+/// The other processes of a discharge: none (one process, [`Alone`]), or the other MPI ranks
+/// (feature `mpi`, `domain::simulate`), which step the same silo and must agree on when it
+/// stops. Every method is called on every process at the same step.
+pub trait Partners {
+    /// Whether this process writes the outputs, shows the progress and hands out the
+    /// telemetry (rank 0).
+    fn writes_outputs(&self) -> bool {
+        true
+    }
+
+    /// How the fill may use `fill.cache_dir` here.
+    fn fill_cache(&mut self, _config: &Config) -> FillCache {
+        FillCache::READ_WRITE
+    }
+
+    /// After the fill, before the first discharge step.
+    fn start(&mut self, _run: &mut Run) -> Result<(), SimulateError> {
+        Ok(())
+    }
+
+    /// Runs `f` (the discharge loop): one process runs it inside the solver's worker pool.
+    fn enter<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+        f(self)
+    }
+
+    /// One discharge step; `needs_state(step)`: the outputs after that step read the
+    /// particles (VTK, shared memory). Returns the telemetry when an output interval closed.
+    fn step(
+        &mut self,
+        run: &mut Run,
+        needs_state: &dyn Fn(u64) -> bool,
+    ) -> Result<Option<Telemetry>, SimulateError> {
+        let _ = needs_state;
+        Ok(run.step()?)
+    }
+
+    /// After the step's outputs.
+    fn after_outputs(&mut self, _run: &mut Run) {}
+
+    /// After the discharge, before the summary (which reads the particles).
+    fn finish(&mut self, _run: &mut Run) {}
+
+    /// Whether every process goes on (`go_on`: this one's view; one stop stops all).
+    fn all_go_on(&mut self, go_on: bool) -> bool {
+        go_on
+    }
+
+    /// The writer's (empty or clogged, clogged) verdict, on every process.
+    fn writers_verdict(&mut self, verdict: (bool, bool)) -> (bool, bool) {
+        verdict
+    }
+}
+
+/// One process: the discharge loop in the worker pool, nothing to agree on.
+#[derive(Default)]
+pub struct Alone {
+    pool: Option<crate::parallel::WorkerPool>,
+}
+
+impl Partners for Alone {
+    fn start(&mut self, run: &mut Run) -> Result<(), SimulateError> {
+        self.pool = Some(run.silo.world.pool());
+        Ok(())
+    }
+
+    fn enter<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+        // With two or more workers that saves a thread hand-off on every step.
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| f(self)),
+            None => f(self),
+        }
+    }
+}
+
 /// As [`simulate`], with `before_step` called before every discharge step: it may change the
 /// run (live parameters, [`Run::set_live_parameters`]) and returns false to end the discharge
 /// there (a stop request); the summary and outputs are written as for a run that ran out.
@@ -779,14 +883,36 @@ pub fn simulate(
 pub fn simulate_with(
     config: &Config,
     options: &SimulateOptions,
+    on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
+    before_step: impl FnMut(&mut Run) -> bool + Send,
+) -> Result<Summary, SimulateError> {
+    simulate_among(
+        config,
+        options,
+        &mut Alone::default(),
+        on_telemetry,
+        before_step,
+    )
+}
+
+/// As [`simulate_with`], with `partners` (the other MPI ranks): only the process that
+/// [`Partners::writes_outputs`] writes outputs, progress and telemetry; the others return
+/// their own (partial) summary.
+pub fn simulate_among<P: Partners>(
+    config: &Config,
+    options: &SimulateOptions,
+    partners: &mut P,
     mut on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
     mut before_step: impl FnMut(&mut Run) -> bool + Send,
 ) -> Result<Summary, SimulateError> {
-    if let Some(dir) = &options.out_dir {
+    let writer = partners.writes_outputs();
+    let out_dir = options.out_dir.as_ref().filter(|_| writer);
+    if let Some(dir) = out_dir {
         crate::output_path::check_dir(dir)?;
     }
-    let mut progress = Progress::new(options.progress);
-    let mut run = Run::start_showing(config, &mut progress)?;
+    let mut progress = Progress::new(options.progress && writer);
+    let cache = partners.fill_cache(config);
+    let mut run = Run::start_showing_with_cache(config, &mut progress, cache)?;
     log::info!(
         "filled {} particles in {:.1} s (fill top {:.3} m); discharging",
         run.silo.initial_count,
@@ -797,52 +923,66 @@ pub fn simulate_with(
     let vtk_interval = options
         .vtk_every
         .map(|s| ((s / config.time_step_s).round() as u64).max(1));
-    if let (Some(dir), Some(_)) = (&options.out_dir, vtk_interval) {
+    if let (Some(dir), Some(_)) = (out_dir, vtk_interval) {
         std::fs::create_dir_all(dir.join("vtk")).map_err(output_error(dir))?;
     }
-    if let Some(dir) = &options.out_dir {
-        // A run stopped as unstable leaves its last state beside its other outputs.
-        run.silo.world.settings.failure_checkpoint_dir = Some(dir.clone());
-    }
-    // The whole discharge loop runs inside the solver's worker pool: with two or more
-    // workers that saves a thread hand-off on every step.
-    let pool = run.silo.world.pool();
-    let clogged = pool.install(|| -> Result<bool, SimulateError> {
+    // A run stopped as unstable leaves its last state beside its other outputs (the
+    // writer's only: the other ranks' would race for the same file).
+    run.silo.world.settings.failure_checkpoint_dir = match out_dir {
+        Some(dir) => Some(dir.clone()),
+        None if writer => run.silo.world.settings.failure_checkpoint_dir.take(),
+        None => None,
+    };
+    partners.start(&mut run)?;
+    let shm_every = (options.shm_service.is_some() && config.shm.enabled)
+        .then_some(config.shm.publish_every_steps.max(1));
+    let needs_state = move |step: u64| {
+        vtk_interval.is_some_and(|every| step.is_multiple_of(every))
+            || shm_every.is_some_and(|every| step.is_multiple_of(every))
+    };
+    let clogged = partners.enter(|partners| -> Result<bool, SimulateError> {
         let mut vtk_count = 0;
         // Created here, on the thread that runs the loop: the publisher is not `Send`.
-        let mut particle_stream = ShmStream::open(config, options, &run);
+        let mut particle_stream = writer.then(|| ShmStream::open(config, options, &run));
         while run.silo.discharge_time() < limit {
             // An interrupted fill skips the discharge: its outputs are written at once.
-            if crate::interrupt::requested() || !before_step(&mut run) {
+            let go_on = !crate::interrupt::requested() && before_step(&mut run);
+            if !partners.all_go_on(go_on) {
                 log::info!(
                     "stopped at t = {:.3} s of discharge",
                     run.silo.discharge_time()
                 );
                 return Ok(false);
             }
-            let telemetry = run.step()?;
-            particle_stream.publish_if_due(&run);
+            let telemetry = partners.step(&mut run, &needs_state)?;
+            if let Some(stream) = particle_stream.as_mut() {
+                stream.publish_if_due(&run);
+            }
             if let Some(telemetry) = telemetry {
-                on_telemetry(&telemetry, &run);
-                let detail = format!(
-                    "{} discharged, {} in silo",
-                    telemetry.discharge.cumulative_particles, telemetry.discharge.particles_in_silo
-                );
-                let t = run.silo.discharge_time();
-                let until_empty = options.duration.is_none() && !config.discharge.recirculate;
-                let done = crate::progress::discharge_fraction(
-                    t,
-                    limit,
-                    until_empty,
-                    run.discharged_fraction(),
-                );
-                progress.update("discharge", t, Some(done), &detail);
-                let (done, jammed) = run.finished();
+                if writer {
+                    on_telemetry(&telemetry, &run);
+                    let detail = format!(
+                        "{} discharged, {} in silo",
+                        telemetry.discharge.cumulative_particles,
+                        telemetry.discharge.particles_in_silo
+                    );
+                    let t = run.silo.discharge_time();
+                    let until_empty = options.duration.is_none() && !config.discharge.recirculate;
+                    let done = crate::progress::discharge_fraction(
+                        t,
+                        limit,
+                        until_empty,
+                        run.discharged_fraction(),
+                    );
+                    progress.update("discharge", t, Some(done), &detail);
+                }
+                let (done, jammed) = partners.writers_verdict(run.finished());
                 if done && options.duration.is_none() {
+                    partners.after_outputs(&mut run);
                     return Ok(jammed);
                 }
             }
-            if let (Some(dir), Some(every)) = (&options.out_dir, vtk_interval) {
+            if let (Some(dir), Some(every)) = (out_dir, vtk_interval) {
                 if run.silo.world.step_count % every == 0 {
                     run.write_vtk(
                         &dir.join("vtk")
@@ -851,12 +991,14 @@ pub fn simulate_with(
                     vtk_count += 1;
                 }
             }
+            partners.after_outputs(&mut run);
         }
         Ok(false)
     })?;
     progress.finish();
+    partners.finish(&mut run);
     let summary = run.summary(clogged);
-    if let Some(dir) = &options.out_dir {
+    if let Some(dir) = out_dir {
         run.write_outputs(dir, &summary)?;
     }
     Ok(summary)

@@ -330,3 +330,132 @@ fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bit
     assert!(count_before(&text, "boundary crossings") > 1000, "{text}");
     assert!(count_before(&text, "springs carried") > 1000, "{text}");
 }
+
+/// The wall-clock fields of `summary.json`: the only ones that may differ between runs.
+const WALL_TIME_FIELDS: [&str; 5] = [
+    "wall_seconds",
+    "fill_wall_seconds",
+    "ns_per_particle_step",
+    "real_time_factor",
+    "stage_seconds",
+];
+
+/// `summary.json` of `dir` without its wall-clock fields.
+fn summary_without_wall_times(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    let mut summary: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    for field in WALL_TIME_FIELDS {
+        summary
+            .as_object_mut()
+            .expect("an object")
+            .remove(field)
+            .unwrap_or_else(|| panic!("no {field} in the summary"));
+    }
+    summary
+}
+
+/// `simulate` of a small cylindrical silo with its insert (2,000 spheres of twice the paper's
+/// diameters, the time step scaled with the collision time) discharging for 0.2 s, the
+/// insert raised by `--set-at` at 0.06 s (it then rises at its bounded speed): one process,
+/// `-np 2` and `-np 3` write the same `timeseries.csv` (discharge counts, ring pressures,
+/// insert force and height) and the same `summary.json` apart from its wall-clock fields.
+/// The one process fills and caches the fill; the ranks load it (rank 0 says it is there).
+#[test]
+fn simulate_on_the_cylindrical_silo_with_a_live_insert_move_is_one_process_on_2_and_3_ranks() {
+    let base = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_simulate");
+    let _ = std::fs::remove_dir_all(&base);
+    let fills = base.join("fills");
+    let fill_dir = format!("fill.cache_dir={}", fills.display());
+    let run = |ranks: Option<usize>| {
+        let out = base.join(format!("{ranks:?}"));
+        let out_text = out.display().to_string();
+        let args = [
+            "simulate",
+            "--set",
+            "silo.geometry=cylindrical",
+            "--set",
+            "particles.size_scale=2",
+            "--set",
+            "time_step_s=1.4909e-5",
+            "--set",
+            "silo.width_m=0.3",
+            "--set",
+            "silo.outlet_width_m=0.1",
+            "--set",
+            "particles.count=2000",
+            "--set",
+            "fill.max_settle_time_s=0.4",
+            "--set",
+            "measure.output_interval_s=0.02",
+            "--set",
+            &fill_dir,
+            "--threads",
+            "1",
+            "--duration",
+            "0.2",
+            "--set-at",
+            "0.06:insert.height_above_orifice_m=0.08",
+            "--out",
+            &out_text,
+        ];
+        stdout_of(ranks, &args);
+        out
+    };
+    let one = run(None);
+    let csv = std::fs::read_to_string(one.join("timeseries.csv")).expect("timeseries.csv");
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    let column = |name: &str| rows[0].iter().position(|c| *c == name).expect(name);
+    let (height, discharged) = (column("insert_height_m"), column("discharged_particles"));
+    let last = rows.last().expect("rows");
+    // The move and the discharge happened inside the compared run.
+    assert!(last[height].parse::<f64>().unwrap() > 0.0601, "{csv}");
+    assert!(last[discharged].parse::<u64>().unwrap() > 0, "{csv}");
+    let summary = summary_without_wall_times(&one);
+    for ranks in [2, 3] {
+        let dir = run(Some(ranks));
+        let other = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
+        assert_eq!(other, csv, "{ranks} ranks: timeseries.csv");
+        assert_eq!(
+            summary_without_wall_times(&dir),
+            summary,
+            "{ranks} ranks: summary.json"
+        );
+    }
+}
+
+#[test]
+fn simulate_under_mpirun_refuses_the_planar_silo_recirculation_and_threads() {
+    let refusal = |args: &[&str]| {
+        let out = silo_dem(Some(2), args);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!out.status.success(), "{stderr}");
+        stderr
+    };
+    let stderr = refusal(&["simulate", "--duration", "0.01"]);
+    assert!(
+        stderr.contains("silo.geometry = planar is out of range {cylindrical} under mpirun"),
+        "{stderr}"
+    );
+    let stderr = refusal(&[
+        "simulate",
+        "--set",
+        "silo.geometry=cylindrical",
+        "--set",
+        "discharge.recirculate=true",
+    ]);
+    assert!(
+        stderr.contains("discharge.recirculate = true is out of range {false} under mpirun"),
+        "{stderr}"
+    );
+    let stderr = refusal(&[
+        "simulate",
+        "--set",
+        "silo.geometry=cylindrical",
+        "--threads",
+        "2",
+    ]);
+    assert!(
+        stderr.contains("--threads = 2 is out of range [1, 1] under mpirun"),
+        "{stderr}"
+    );
+}

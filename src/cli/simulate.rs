@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
+use silo_dem::config::Config;
 use silo_dem::config::ParameterValue;
 use silo_dem::flag_values::positive_seconds;
-use silo_dem::simulate::{simulate_with, SimulateOptions};
+use silo_dem::simulate::{simulate_among, Alone, Partners, SimulateOptions};
 
 use super::{recording, ConfigArgs, RecordArgs};
 
@@ -38,16 +39,16 @@ pub struct SimulateArgs {
 }
 
 pub fn run(args: SimulateArgs) -> Result<()> {
-    let SimulateArgs {
-        config,
-        duration,
-        out,
-        threads,
-        vtk_every,
-        shm,
-        shm_service,
-        record,
-    } = args;
+    #[cfg(feature = "mpi")]
+    if silo_dem::domain::launched_by_mpirun() {
+        return ranks::run(args);
+    }
+    let config = resolve(&args.config, args.threads)?;
+    simulate_as(args, config, &mut Alone::default())
+}
+
+/// The configuration with the presets applied and `--threads` as `solver.threads`.
+fn resolve(config: &ConfigArgs, threads: Option<i64>) -> Result<Config> {
     let mut config = config.resolve()?.with_preset_applied()?;
     if let Some(threads) = threads {
         // The same range check as the key solver.threads.
@@ -55,6 +56,22 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             .set_parameter("solver.threads", &ParameterValue::Integer(threads))
             .with_context(|| format!("--threads {threads}"))?;
     }
+    Ok(config)
+}
+
+/// The run with `partners` (the other MPI ranks, or none): only the writer (rank 0) records
+/// and prints.
+fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P) -> Result<()> {
+    let SimulateArgs {
+        duration,
+        out,
+        vtk_every,
+        shm,
+        shm_service,
+        record,
+        ..
+    } = args;
+    let writer = partners.writes_outputs();
     let options = SimulateOptions {
         duration,
         out_dir: Some(out.clone()),
@@ -65,20 +82,29 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     let mut schedule = config.live_schedule(&record.set_at)?.into_iter().peekable();
     // Before the recorders: a bad --out must not leave an empty recording behind.
     silo_dem::output_path::check_dir(&out)?;
-    let (recorder, mut tap, stop) = recording::start(&record)?;
+    // The other ranks record nothing; they keep the stop flag of SIGINT/SIGTERM.
+    let quiet = RecordArgs {
+        record: None,
+        record_bag: None,
+        ..record.clone()
+    };
+    let (recorder, mut tap, stop) = recording::start(if writer { &record } else { &quiet })?;
     if let Some(tap) = &tap {
         tap.parameters(0.0, &config);
     }
     let events = tap.clone();
-    let summary = simulate_with(
+    let summary = simulate_among(
         &config,
         &options,
+        partners,
         |telemetry, run| {
             if let Some(tap) = tap.as_mut() {
                 tap.telemetry(telemetry, run);
             }
         },
         |run| {
+            // Every rank reads the same schedule and the same discharge time: the change
+            // acts at the same step on all of them.
             while let Some((time, changes)) =
                 schedule.next_if(|(time, _)| run.silo.discharge_time() >= *time)
             {
@@ -95,6 +121,9 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             !stop.load(std::sync::atomic::Ordering::Relaxed)
         },
     )?;
+    if !writer {
+        return Ok(());
+    }
     recording::finish(recorder, tap.as_ref(), &summary)?;
     println!(
         "discharged {} of {} particles in {:.2} s: {:.1} particles/s ({:.4} kg/s, {}); low-speed zone {:.1} %; {:.1} ns/particle-step, real-time factor {:.4} (preset {})",
@@ -112,4 +141,51 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     println!("outputs in {}", out.display());
     super::exit_if_interrupted();
     Ok(())
+}
+
+/// `simulate` over MPI ranks: the cylindrical silo only, one thread per rank; rank 0 writes.
+#[cfg(feature = "mpi")]
+mod ranks {
+    use anyhow::{bail, Result};
+    use mpi::traits::Communicator;
+    use silo_dem::domain::simulate::{check, Ranks};
+    use silo_dem::domain::DomainError;
+    use silo_dem::simulate::SimulateError;
+
+    use super::SimulateArgs;
+
+    pub fn run(args: SimulateArgs) -> Result<()> {
+        let Some(universe) = mpi::initialize() else {
+            bail!("MPI was initialised already");
+        };
+        if let Some(threads) = args.threads.filter(|&t| t != 1) {
+            bail!(
+                "--threads = {threads} is out of range [1, 1] under mpirun: each rank runs one thread (start more ranks instead)"
+            );
+        }
+        let mut config = super::resolve(&args.config, args.threads)?;
+        if config.solver.threads == 0 {
+            // "All cores" is one thread per rank: the ranks are the workers.
+            config.solver.threads = 1;
+        }
+        check(&config)?;
+        let mut ranks = Ranks::new(universe.world());
+        match super::simulate_as(args, config, &mut ranks) {
+            Ok(()) => Ok(()),
+            // Every rank refuses the same input alike (a slab thinner than the halo).
+            Err(error)
+                if matches!(
+                    error.downcast_ref::<SimulateError>(),
+                    Some(SimulateError::Domain(DomainError::OutOfRange { .. }))
+                ) =>
+            {
+                Err(error)
+            }
+            // A failure on one rank would leave the others waiting for it.
+            Err(error) => {
+                log::error!("{error:#}");
+                universe.world().abort(1)
+            }
+        }
+    }
 }

@@ -18,6 +18,7 @@ mod halo;
 mod migration;
 mod partition;
 mod reduction;
+pub mod simulate;
 
 pub use partition::Slabs;
 

@@ -62,6 +62,33 @@ impl Silo {
         }
     }
 
+    /// The height below which a particle is discharged, once the plug is out (None before).
+    #[cfg(feature = "mpi")]
+    pub(crate) fn removal_height(&self) -> Option<Real> {
+        self.discharge_start
+            .map(|_| -self.config.discharge.removal_depth_m)
+    }
+
+    /// Counts and removes the discharged particles `ids` (ascending, all below the removal
+    /// height), as [`Silo::collect_discharged`] does without recirculation: the MPI ranks
+    /// find them among their own and every rank applies the same list.
+    #[cfg(feature = "mpi")]
+    pub(crate) fn remove_discharged(&mut self, ids: impl Iterator<Item = usize>) {
+        let Some(t0) = self.discharge_start else {
+            return;
+        };
+        for i in ids {
+            self.discharge.particles += 1;
+            self.discharge.mass += self.world.particles.mass[i];
+            self.discharge.history.push((
+                self.world.time - t0,
+                self.discharge.particles,
+                self.discharge.mass,
+            ));
+            self.world.deactivate(i);
+        }
+    }
+
     /// Puts waiting particles back in a band above the settled fill where there is room, in
     /// queue order; once one finds no room the band is full for this step and the rest wait
     /// for the next (never into an overlap). Stopping there bounds a step's search to one

@@ -258,18 +258,35 @@ impl Silo {
     /// `progress` is called with (simulated settle time, the settling rule's state so far).
     pub fn filled(
         config: &Config,
+        progress: impl FnMut(Real, &super::FillSettling),
+    ) -> Result<Self, SiloError> {
+        Self::filled_with_cache(config, progress, FillCache::READ_WRITE)
+    }
+
+    /// The file of this configuration's settled fill in `fill.cache_dir` (None: no cache).
+    pub fn fill_cache_path(config: &Config) -> Option<std::path::PathBuf> {
+        let config = config.fill_config().unwrap_or_else(|| config.clone());
+        (!config.fill.cache_dir.is_empty()).then(|| {
+            std::path::Path::new(&config.fill.cache_dir)
+                .join(format!("fill-{}.ckpt", Self::fill_key(&config)))
+        })
+    }
+
+    /// As [`Silo::filled`], reading and writing the cache only as `cache` allows (an MPI rank
+    /// other than 0 never writes it).
+    pub fn filled_with_cache(
+        config: &Config,
         mut progress: impl FnMut(Real, &super::FillSettling),
+        cache_use: FillCache,
     ) -> Result<Self, SiloError> {
         if let Some(fill) = config.fill_config() {
-            let mut silo = Self::filled(&fill, progress)?;
+            let mut silo = Self::filled_with_cache(&fill, progress, cache_use)?;
             silo.adopt_contacts(config)?;
             return Ok(silo);
         }
-        let cache = (!config.fill.cache_dir.is_empty()).then(|| {
-            std::path::Path::new(&config.fill.cache_dir)
-                .join(format!("fill-{}.ckpt", Self::fill_key(config)))
-        });
-        if let Some(path) = cache.as_ref().filter(|p| p.exists()) {
+        let cache = Self::fill_cache_path(config);
+        let readable = cache.as_ref().filter(|p| cache_use.read && p.exists());
+        if let Some(path) = readable {
             match Self::load(path, config) {
                 Ok(silo) => {
                     log::info!("reusing the settled fill {}", path.display());
@@ -283,7 +300,7 @@ impl Silo {
         if crate::interrupt::requested() {
             // Half a fill under the key of a settled one would be reused as settled.
             log::warn!("fill interrupted: not cached");
-        } else if let Some(path) = cache {
+        } else if let Some(path) = cache.filter(|_| cache_use.write) {
             if let Err(e) = silo.save(&path) {
                 log::warn!("could not cache the settled fill: {e}");
             }
@@ -322,6 +339,20 @@ fn morton_key(cell: [u32; 3]) -> u64 {
         x
     }
     spread(cell[0]) | spread(cell[1]) << 1 | spread(cell[2]) << 2
+}
+
+/// Whether a fill may load a settled fill from `fill.cache_dir` and save one there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FillCache {
+    pub read: bool,
+    pub write: bool,
+}
+
+impl FillCache {
+    pub const READ_WRITE: FillCache = FillCache {
+        read: true,
+        write: true,
+    };
 }
 
 #[cfg(test)]

@@ -66,7 +66,7 @@ impl InsertKinematics {
 impl Silo {
     /// Sets the insert's vertex velocities so that the solver moves it one bounded step
     /// towards the target (the contact law then sees the surface velocity).
-    pub(super) fn drive_insert(&mut self) {
+    pub(crate) fn drive_insert(&mut self) {
         let Some(index) = self.insert else { return };
         let dt = self.world.settings.time_step;
         let kin = &mut self.insert_kinematics;

@@ -26,6 +26,7 @@ use crate::world::{SolverSettings, World};
 
 pub use crate::silo_geometry::{check_insert, InsertShape, SiloLayout};
 pub use discharge::DischargeCount;
+pub use fill::FillCache;
 pub use insert::InsertKinematics;
 pub use settle::FillSettling;
 
