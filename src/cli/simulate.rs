@@ -122,6 +122,8 @@ fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P
         },
     )?;
     if !writer {
+        // Every rank exits with the code of an interrupted run (mpirun reports the first).
+        super::exit_if_interrupted();
         return Ok(());
     }
     recording::finish(recorder, tap.as_ref(), &summary)?;
