@@ -398,7 +398,14 @@ fn simulate_on_the_cylindrical_silo_with_a_live_insert_move_is_one_process_on_2_
             "--out",
             &out_text,
         ];
-        stdout_of(ranks, &args);
+        let text = stdout_of(ranks, &args);
+        // Rank 0 alone prints, and says it ran over ranks (a build without MPI under mpirun
+        // would run N one-process copies and print N summaries).
+        assert_eq!(text.matches("discharged ").count(), 1, "{text}");
+        if let Some(np) = ranks {
+            assert!(text.contains(&format!("over {np} MPI ranks")), "{text}");
+            assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        }
         out
     };
     let one = run(None);

@@ -173,7 +173,12 @@ mod ranks {
         check(&config)?;
         let mut ranks = Ranks::new(universe.world());
         match super::simulate_as(args, config, &mut ranks) {
-            Ok(()) => Ok(()),
+            Ok(()) => {
+                if let Some(line) = ranks.report() {
+                    println!("{line}");
+                }
+                Ok(())
+            }
             // Every rank refuses the same input alike (a slab thinner than the halo).
             Err(error)
                 if matches!(

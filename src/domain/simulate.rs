@@ -82,6 +82,8 @@ pub struct Ranks {
     discharged_all: Vec<u64>,
     counts: Vec<i32>,
     displs: Vec<i32>,
+    /// Rank 0's line on the decomposition, after the run.
+    report: Option<String>,
 }
 
 impl Ranks {
@@ -98,7 +100,13 @@ impl Ranks {
             discharged_all: Vec::new(),
             counts: vec![0; size],
             displs: vec![0; size],
+            report: None,
         }
+    }
+
+    /// Rank 0's line on the decomposition (rank count, crossings, halo), after the run.
+    pub fn report(&self) -> Option<&str> {
+        self.report.as_deref()
     }
 
     fn domain(&mut self) -> &mut Domain {
@@ -241,6 +249,18 @@ impl Partners for Ranks {
 
     fn finish(&mut self, run: &mut Run) {
         self.gather(&mut run.silo.world.particles);
+        let domain = self.domain();
+        let stats = domain.stats.clone();
+        let sum = |v: u64| domain.sum(v as f64) as u64;
+        let (crossings, lost) = (sum(stats.crossings), sum(stats.lost_springs));
+        let halo = domain.sum(stats.halo_bytes as f64) / stats.steps.max(1) as f64;
+        let communicating = domain.max(stats.communication_seconds);
+        let size = domain.size;
+        if self.rank == 0 {
+            self.report = Some(format!(
+                "over {size} MPI ranks: {crossings} boundary crossings, {lost} springs lost, halo {halo:.0} bytes per step, {communicating:.2} s communicating (the slowest rank's, waiting included)"
+            ));
+        }
     }
 
     fn all_go_on(&mut self, go_on: bool) -> bool {
