@@ -20,6 +20,7 @@ mod halo;
 mod migration;
 mod partition;
 mod reduction;
+pub mod simulate;
 
 pub use checkpoint::GatheredWorld;
 pub use partition::Slabs;
