@@ -82,8 +82,9 @@ pub struct ContactSet {
     /// health are cleared once ([`crate::world::World`] does it after the rebuild).
     #[serde(skip)]
     pub newly_idle: Vec<u32>,
+    /// `idle_blocks` of the rebuild before (scratch of [`ContactSet::mark_idle_blocks`]).
     #[serde(skip)]
-    was_idle: Vec<bool>,
+    pub(crate) was_idle: Vec<bool>,
     /// False forces a rebuild before the next force evaluation.
     pub valid: bool,
     pub rebuilds: u64,

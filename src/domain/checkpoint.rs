@@ -286,6 +286,8 @@ fn assemble(world: &World, messages: &[Vec<f64>]) -> GatheredWorld {
         wall_motion: local.wall_motion,
         valid: local.valid,
         rebuilds: local.rebuilds,
+        // No block is skipped: these lists are written, not stepped.
+        ..ContactSet::default()
     };
     contacts.renumber_deferred_pairs(n);
     let mut walls = world.walls.clone();
