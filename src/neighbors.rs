@@ -141,7 +141,10 @@ impl ContactSet {
     fn mark_idle_blocks(&mut self, flags: &[u8]) {
         let block = self.block_size.max(1);
         std::mem::swap(&mut self.idle_blocks, &mut self.was_idle);
-        let same_blocks = self.was_idle.len() == flags.len().div_ceil(block);
+        // The last rebuild's blocks are these blocks only for the same particle count (the
+        // block size follows it); its count is still in the reference positions here.
+        let same_blocks = self.reference_position.len() == flags.len()
+            && self.was_idle.len() == flags.len().div_ceil(block);
         self.idle_blocks.clear();
         self.idle_blocks.extend(
             flags
