@@ -58,7 +58,62 @@ pub fn run(args: NodeCommandArgs) -> Result<()> {
         ros_args: ros_args.unwrap_or_default(),
         allow_duplicate_name,
     };
+    #[cfg(feature = "mpi")]
+    if silo_dem::domain::launched_by_mpirun() {
+        return ranks::run(&args);
+    }
     let summary = silo_dem::ros::app::run_node(&args)?;
     log::info!("node stopped by {}", summary.stopped_by);
     Ok(())
+}
+
+/// `node` over MPI ranks: the ROS 2 node on rank 0, followers on the others (docs/mpi.md).
+#[cfg(feature = "mpi")]
+mod ranks {
+    use anyhow::{bail, Result};
+    use mpi::environment::Threading;
+    use mpi::traits::Communicator;
+    use silo_dem::domain::node::{follow, AMONG};
+    use silo_dem::ros::app::{ranks_config, run_node_among, NodeArgs, NodeRunError};
+
+    pub fn run(args: &NodeArgs) -> Result<()> {
+        // Rank 0's solver thread, not this one, calls MPI: one thread at a time.
+        let Some((universe, threading)) = mpi::initialize_with_threading(Threading::Serialized)
+        else {
+            bail!("MPI was initialised already");
+        };
+        if matches!(threading, Threading::Single | Threading::Funneled) {
+            bail!("this MPI library gives thread level {threading:?}; the node needs Serialized (rank 0's solver thread calls MPI)");
+        }
+        let world = universe.world();
+        let (rank, size) = (world.rank(), world.size());
+        let result = if rank == 0 {
+            log::info!(
+                "MPI rank 0 of {size} (pid {}): the ROS 2 node",
+                std::process::id()
+            );
+            run_node_among(args, Some(AMONG)).map(|summary| {
+                log::info!("node stopped by {}", summary.stopped_by);
+            })
+        } else {
+            // Rank 0 stops the followers (SIGINT/SIGTERM from mpirun reach every rank).
+            silo_dem::interrupt::install()?;
+            ranks_config(args, &AMONG).and_then(|config| Ok(follow(config)?))
+        };
+        match result {
+            Ok(()) => Ok(()),
+            // Every rank refuses the same input alike, before any work.
+            Err(
+                error @ (NodeRunError::Ranks(_)
+                | NodeRunError::Config(_)
+                | NodeRunError::Set { .. }
+                | NodeRunError::RosArgs(_)),
+            ) => Err(error.into()),
+            // A failure on one rank would leave the others waiting for it.
+            Err(error) => {
+                log::error!("rank {rank}: {error}");
+                world.abort(1)
+            }
+        }
+    }
 }

@@ -18,6 +18,8 @@ pub mod bench;
 mod checkpoint;
 mod halo;
 mod migration;
+#[cfg(feature = "ros")]
+pub mod node;
 mod partition;
 mod reduction;
 pub mod simulate;

@@ -21,7 +21,7 @@ use mpi::traits::*;
 use crate::config::{Config, SiloGeometry};
 use crate::math::{Real, Vector3};
 use crate::particles::{flags, ParticleSet};
-use crate::scenario::silo::FillCache;
+use crate::scenario::silo::{FillCache, Silo};
 use crate::simulate::{Partners, Run, SimulateError};
 use crate::snapshot::Telemetry;
 use crate::walls::WallSet;
@@ -115,8 +115,65 @@ impl Ranks {
             .expect("Partners::start decomposes the world first")
     }
 
+    /// The communicator: before the first decomposition held here, after it by the domain.
+    pub(crate) fn communicator(&self) -> &SimpleCommunicator {
+        match &self.domain {
+            Some(domain) => &domain.comm,
+            None => self.comm.as_ref().expect("a communicator"),
+        }
+    }
+
+    /// Decomposes `world` (filled alike on every rank) over the ranks, again after a reset
+    /// (the node's ResetSimulation reloads the fill); collective.
+    pub(crate) fn decompose(&mut self, world: &mut World) -> Result<(), DomainError> {
+        let comm = match self.domain.take() {
+            Some(domain) => domain.comm,
+            None => self.comm.take().expect("a communicator"),
+        };
+        let domain = Domain::new(comm, world)?;
+        // The one-process run rebuilds at its first discharge step (the plug went): so do
+        // the ranks, from their restricted lists.
+        world.contacts.valid = false;
+        self.active = domain.sum(domain.owned() as f64) as u64;
+        self.tally.prepare(&world.walls);
+        self.gathered = false;
+        self.domain = Some(domain);
+        Ok(())
+    }
+
+    /// Particles active over all ranks.
+    pub(crate) fn active(&self) -> u64 {
+        self.active
+    }
+
+    /// One discharge step of the decomposed silo, as [`Silo::step`] without recirculation:
+    /// the insert driven, this rank's part stepped, the wall tallies reduced to rank 0, the
+    /// discharged particles removed alike on every rank; collective.
+    pub(crate) fn step_silo(&mut self, silo: &mut Silo) -> Result<(), DomainError> {
+        if self.rank == 0 {
+            self.tally.save(&silo.world.walls);
+        }
+        silo.drive_insert();
+        let domain = self.domain.as_mut().expect("decomposed");
+        domain.step(&mut silo.world)?;
+        self.tally.reduce(domain, &mut silo.world);
+        let Some(limit) = silo.removal_height() else {
+            return Ok(());
+        };
+        discharged_over_ranks(self, &silo.world.particles, limit);
+        if !self.discharged_all.is_empty() {
+            silo.remove_discharged(self.discharged_all.iter().map(|&i| i as usize));
+            let domain = self.domain.as_mut().expect("decomposed");
+            for &i in &self.discharged_all {
+                domain.role[i as usize] = Role::Remote;
+            }
+            self.active -= self.discharged_all.len() as u64;
+        }
+        Ok(())
+    }
+
     /// Rank 0 takes every rank's particles into its arrays, marked active; collective.
-    fn gather(&mut self, particles: &mut ParticleSet) {
+    pub(crate) fn gather(&mut self, particles: &mut ParticleSet) {
         if let Some(owned) = self.domain().gather_to_root(particles) {
             for (flag, owned) in particles.flags.iter_mut().zip(owned) {
                 if owned {
@@ -125,6 +182,40 @@ impl Ranks {
             }
             self.gathered = true;
         }
+    }
+
+    /// After a [`Ranks::gather`]'s outputs: rank 0's particles of the other ranks inactive
+    /// again.
+    pub(crate) fn release(&mut self, particles: &mut ParticleSet) {
+        if std::mem::take(&mut self.gathered) {
+            let domain = self.domain();
+            for (flag, role) in particles.flags.iter_mut().zip(&domain.role) {
+                if *role == Role::Remote {
+                    *flag &= !flags::ACTIVE;
+                }
+            }
+        }
+    }
+
+    /// The listed pairs of active particles that touch, over all ranks (each counted on the
+    /// rank that owns its first particle: a pair's two ranks list it in the same order), on
+    /// every rank; collective. Before a gather (it reads this rank's own flags).
+    pub(crate) fn touching_pairs(&mut self, world: &World) -> u64 {
+        let domain = self.domain();
+        let (p, c) = (&world.particles, &world.contacts);
+        let mine = c
+            .first
+            .iter()
+            .zip(&c.second)
+            .filter(|(&i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                let reach = p.radius[i] + p.radius[j];
+                domain.role[i] == Role::Owned
+                    && p.is_active(j)
+                    && (p.position[i] - p.position[j]).norm_squared() < reach * reach
+            })
+            .count();
+        domain.sum(mine as f64) as u64
     }
 }
 
@@ -173,12 +264,14 @@ impl Partners for Ranks {
     }
 
     fn fill_cache(&mut self, config: &Config) -> FillCache {
-        let comm = self.comm.as_ref().expect("before the decomposition");
+        let rank0 = self.rank == 0;
         let mut cached = u8::from(
-            self.rank == 0
+            rank0
                 && crate::scenario::silo::Silo::fill_cache_path(config).is_some_and(|p| p.exists()),
         );
-        comm.process_at_rank(0).broadcast_into(&mut cached);
+        self.communicator()
+            .process_at_rank(0)
+            .broadcast_into(&mut cached);
         if self.rank == 0 {
             FillCache::READ_WRITE
         } else {
@@ -190,16 +283,7 @@ impl Partners for Ranks {
     }
 
     fn start(&mut self, run: &mut Run) -> Result<(), SimulateError> {
-        let comm = self.comm.take().expect("started once");
-        let world = &mut run.silo.world;
-        let domain = Domain::new(comm, world)?;
-        // The one-process run rebuilds at its first discharge step (the plug went): so do
-        // the ranks, from their restricted lists.
-        world.contacts.valid = false;
-        self.active = domain.sum(domain.owned() as f64) as u64;
-        self.tally.prepare(&world.walls);
-        self.domain = Some(domain);
-        Ok(())
+        Ok(self.decompose(&mut run.silo.world)?)
     }
 
     fn step(
@@ -207,29 +291,8 @@ impl Partners for Ranks {
         run: &mut Run,
         needs_state: &dyn Fn(u64) -> bool,
     ) -> Result<Option<Telemetry>, SimulateError> {
-        let root = self.rank == 0;
-        if root {
-            self.tally.save(&run.silo.world.walls);
-        }
-        let closed = run.advance(self.active, |silo| -> Result<(), DomainError> {
-            silo.drive_insert();
-            let domain = self.domain.as_mut().expect("decomposed");
-            domain.step(&mut silo.world)?;
-            self.tally.reduce(domain, &mut silo.world);
-            let Some(limit) = silo.removal_height() else {
-                return Ok(());
-            };
-            discharged_over_ranks(self, &silo.world.particles, limit);
-            if !self.discharged_all.is_empty() {
-                silo.remove_discharged(self.discharged_all.iter().map(|&i| i as usize));
-                let domain = self.domain.as_mut().expect("decomposed");
-                for &i in &self.discharged_all {
-                    domain.role[i as usize] = Role::Remote;
-                }
-                self.active -= self.discharged_all.len() as u64;
-            }
-            Ok(())
-        })?;
+        let active = self.active;
+        let closed = run.advance(active, |silo| self.step_silo(silo))?;
         if closed || needs_state(run.silo.world.step_count) {
             self.gather(&mut run.silo.world.particles);
         }
@@ -237,14 +300,7 @@ impl Partners for Ranks {
     }
 
     fn after_outputs(&mut self, run: &mut Run) {
-        if std::mem::take(&mut self.gathered) {
-            let domain = self.domain();
-            for (flag, role) in run.silo.world.particles.flags.iter_mut().zip(&domain.role) {
-                if *role == Role::Remote {
-                    *flag &= !flags::ACTIVE;
-                }
-            }
-        }
+        self.release(&mut run.silo.world.particles);
     }
 
     fn finish(&mut self, run: &mut Run) {

@@ -17,8 +17,9 @@ use crate::ros::node::{
     ServiceMappingChoice,
 };
 use crate::ros::qos_overrides::{is_qos_override, QosOverrides};
+use crate::ros::ros_args::NodeParameters;
 use crate::ros::ros_args::{RosArgs, RosArgsError};
-use crate::ros::solver::{self, SolverError, SolverOptions, SolverReport};
+use crate::ros::solver::{self, Among, SolverError, SolverOptions, SolverReport};
 use crate::snapshot::{Command, Telemetry};
 
 #[derive(Debug, Error)]
@@ -51,6 +52,9 @@ pub enum NodeRunError {
     SolverPanicked,
     #[error("--record/--record-bag need the `record` feature")]
     NoRecordFeature,
+    /// What the MPI ranks do not run (the planar silo, recirculation, threads, lifecycle).
+    #[error("{0}")]
+    Ranks(String),
 }
 
 /// The command line of `silo-dem node`.
@@ -251,6 +255,12 @@ fn finish_recorders(_recorders: Recorders) -> Result<(), NodeRunError> {
 
 /// Runs `silo-dem node` until it is stopped.
 pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
+    run_node_among(args, None)
+}
+
+/// The solver's configuration of `args`: the node's, then the ROS arguments (every `-p` and
+/// params file), then the preset; with the ROS arguments and the node's own parameters.
+fn solver_config(args: &NodeArgs) -> Result<(Config, RosArgs, NodeParameters), NodeRunError> {
     let mut argv = vec!["--ros-args".to_string()];
     argv.extend(args.ros_args.iter().cloned());
     let (rest, ros) = RosArgs::split(&argv)?;
@@ -267,10 +277,45 @@ pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
     let node_parameters = ros.apply(&mut config)?;
     // After every -p and params file: the parameters the node serves are the solver's values.
     let config = config.with_preset_applied()?;
+    Ok((config, ros, node_parameters))
+}
+
+/// The configuration every MPI rank runs (alike on every rank, from the same arguments), or
+/// what the ranks refuse of it, before any work.
+pub fn ranks_config(args: &NodeArgs, among: &Among) -> Result<Config, NodeRunError> {
+    for_ranks(solver_config(args)?.0, among)
+}
+
+fn for_ranks(mut config: Config, among: &Among) -> Result<Config, NodeRunError> {
+    if config.solver.threads == 0 {
+        // "All cores" is one thread per rank: the ranks are the workers.
+        config.solver.threads = 1;
+    }
+    (among.check)(&config).map_err(NodeRunError::Ranks)?;
+    if config.lifecycle {
+        return Err(NodeRunError::Ranks(
+            "lifecycle = true is out of range {false} under mpirun: the ranks fill and step from the start (run a managed node as one process)".into(),
+        ));
+    }
+    Ok(config)
+}
+
+/// [`run_node`], the silo stepped over MPI ranks when `among` is given (this process is
+/// rank 0; the others run `domain::node::follow`).
+pub fn run_node_among(
+    args: &NodeArgs,
+    among: Option<Among>,
+) -> Result<NodeRunSummary, NodeRunError> {
+    let (config, ros, node_parameters) = solver_config(args)?;
+    let config = match &among {
+        Some(among) => for_ranks(config, among)?,
+        None => config,
+    };
     let mut options = RosNodeOptions::from_ros_args(&ros, &node_parameters);
     options.service_mapping = args.service_mapping;
     options.allow_duplicate_name = args.allow_duplicate_name;
     options.lifecycle = config.lifecycle;
+    options.config_check = among.map(|a| a.check);
     options.qos_overrides = ros
         .parameter_overrides()?
         .into_iter()
@@ -290,6 +335,7 @@ pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
     let (command_tx, command_rx) = command_channel(64);
     let solver_options = SolverOptions {
         shm_service: shm_service(&options.node_name),
+        among,
     };
     // A managed node starts its solver at configure; otherwise it starts now.
     let managed = config.lifecycle.then(|| {
@@ -382,6 +428,13 @@ pub fn run_node(args: &NodeArgs) -> Result<NodeRunSummary, NodeRunError> {
     );
     let report = match solver_result {
         Some(joined) => joined??,
+        // The other ranks wait for a stop that a stuck solver does not send.
+        None if among.is_some() => {
+            recorded?;
+            return Err(NodeRunError::Ranks(
+                "the solver did not stop: ending every rank".into(),
+            ));
+        }
         None => SolverReport::default(),
     };
     recorded?;

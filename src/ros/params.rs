@@ -29,6 +29,11 @@ pub struct Prepared {
 }
 
 impl Prepared {
+    /// The configuration with the changes applied.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
     /// The changes the solver applies (everything but the node-level `use_sim_time`).
     pub fn solver_changes(&self) -> Vec<(String, ParameterValue)> {
         self.changes

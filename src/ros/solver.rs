@@ -22,6 +22,12 @@
 //! Reset reloads the settled fill of the start-up configuration (`Run::start` again, from the
 //! fill cache when `fill.cache_dir` is set), then sets the live insert geometry as the target,
 //! so parameters keep their values and the insert moves to them.
+//!
+//! # Over MPI ranks
+//! Under `mpirun` (feature `mpi`) the solver of rank 0 steps the silo with the other ranks
+//! ([`SiloRanks`], `domain::node`): before anything changes the silo it tells every rank the
+//! same [`Order`], and the followers (ranks ≥ 1, [`Solver::follow`]) run the same methods on
+//! their part. One process steps with [`OneProcess`], which tells nobody.
 
 use std::time::{Duration, Instant};
 
@@ -32,7 +38,7 @@ use crate::config::{Config, ParameterValue};
 use crate::math::Real;
 use crate::measure;
 use crate::ros::node::{CommandReceiver, TelemetrySender};
-use crate::scenario::silo::{InsertShape, Silo, SiloError};
+use crate::scenario::silo::{FillCache, InsertShape, Silo, SiloError};
 use crate::simulate::Run;
 use crate::snapshot::{Command, Telemetry};
 
@@ -40,6 +46,137 @@ use crate::snapshot::{Command, Telemetry};
 pub enum SolverError {
     #[error("solver: {0}")]
     Silo(#[from] SiloError),
+    /// A failure of the decomposed step (MPI ranks).
+    #[error("solver: {0}")]
+    Ranks(String),
+}
+
+/// What rank 0's solver tells every rank before it changes the silo (MPI ranks).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Order {
+    /// One step; `gather`: the outputs after it read the whole state (telemetry, a
+    /// shared-memory frame).
+    Step {
+        gather: bool,
+    },
+    /// Gather the state now (a telemetry sample between steps).
+    Gather,
+    /// Accepted parameter changes, applied before the next step.
+    Set(Vec<(String, ParameterValue)>),
+    Reset,
+    Stop,
+}
+
+/// Who steps the silo with this solver: nobody ([`OneProcess`]) or the other MPI ranks
+/// (`domain::node`). Every method but [`SiloRanks::tell`] and [`SiloRanks::next_order`] is
+/// called on every rank at the same point.
+pub trait SiloRanks {
+    /// How the fill may use `fill.cache_dir` here.
+    fn fill_cache(&mut self, config: &Config) -> FillCache;
+    /// After each fill (start-up and reset): shares the world out.
+    fn decompose(&mut self, silo: &mut Silo) -> Result<(), SolverError>;
+    /// Rank 0: tells every rank `order` (the others received it in `next_order`).
+    fn tell(&mut self, order: &Order);
+    /// Ranks ≥ 1: the next order of rank 0 (waits for it).
+    fn next_order(&mut self) -> Result<Order, SolverError>;
+    fn step(&mut self, silo: &mut Silo) -> Result<(), SolverError>;
+    /// The whole state in rank 0's arrays until [`SiloRanks::release`]; returns the
+    /// touching pairs (for `/diagnostics`).
+    fn gather(&mut self, silo: &mut Silo) -> u64;
+    fn release(&mut self, silo: &mut Silo);
+    /// Particles in the world over all ranks.
+    fn active(&self, silo: &Silo) -> u64;
+}
+
+/// One process: the silo's own step, the state all here.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct OneProcess;
+
+impl SiloRanks for OneProcess {
+    fn fill_cache(&mut self, _config: &Config) -> FillCache {
+        FillCache::READ_WRITE
+    }
+
+    fn decompose(&mut self, _silo: &mut Silo) -> Result<(), SolverError> {
+        Ok(())
+    }
+
+    fn tell(&mut self, _order: &Order) {}
+
+    fn next_order(&mut self) -> Result<Order, SolverError> {
+        Ok(Order::Stop)
+    }
+
+    fn step(&mut self, silo: &mut Silo) -> Result<(), SolverError> {
+        Ok(silo.step()?)
+    }
+
+    /// Overlapping listed pairs of active particles (the neighbour list holds every pair
+    /// that can touch): one pass over the listed pairs, at a telemetry instant.
+    fn gather(&mut self, silo: &mut Silo) -> u64 {
+        let (p, c) = (&silo.world.particles, &silo.world.contacts);
+        c.first
+            .iter()
+            .zip(&c.second)
+            .filter(|(&i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                let reach = p.radius[i] + p.radius[j];
+                p.is_active(i)
+                    && p.is_active(j)
+                    && (p.position[i] - p.position[j]).norm_squared() < reach * reach
+            })
+            .count() as u64
+    }
+
+    fn release(&mut self, _silo: &mut Silo) {}
+
+    fn active(&self, silo: &Silo) -> u64 {
+        silo.world.particles.active_count() as u64
+    }
+}
+
+/// How the node's silo runs over MPI ranks (feature `mpi`, `domain::node::AMONG`).
+#[derive(Clone, Copy, Debug)]
+pub struct Among {
+    /// Makes this rank's partners, on the solver thread: an MPI communicator stays on the
+    /// thread that uses it.
+    pub ranks: fn() -> Box<dyn SiloRanks>,
+    /// What the ranks refuse of a configuration, at start-up and in a live change.
+    pub check: crate::ros::node::ConfigCheck,
+}
+
+impl SiloRanks for Box<dyn SiloRanks> {
+    fn fill_cache(&mut self, config: &Config) -> FillCache {
+        (**self).fill_cache(config)
+    }
+
+    fn decompose(&mut self, silo: &mut Silo) -> Result<(), SolverError> {
+        (**self).decompose(silo)
+    }
+
+    fn tell(&mut self, order: &Order) {
+        (**self).tell(order)
+    }
+
+    fn next_order(&mut self) -> Result<Order, SolverError> {
+        (**self).next_order()
+    }
+
+    fn step(&mut self, silo: &mut Silo) -> Result<(), SolverError> {
+        (**self).step(silo)
+    }
+
+    fn gather(&mut self, silo: &mut Silo) -> u64 {
+        (**self).gather(silo)
+    }
+
+    fn release(&mut self, silo: &mut Silo) {
+        (**self).release(silo)
+    }
+
+    fn active(&self, silo: &Silo) -> u64 {
+        (**self).active(silo)
+    }
 }
 
 /// What the solver thread needs besides the configuration.
@@ -48,6 +185,8 @@ pub struct SolverOptions {
     /// iceoryx2 service of the particle state (`silo_dem/<node name>/particles`); `None` or
     /// `shm.enabled: false` publish nothing.
     pub shm_service: Option<String>,
+    /// The silo over MPI ranks (this process is rank 0); `None`: one process.
+    pub among: Option<Among>,
 }
 
 /// Counters of one solver run, for the log and for measurements.
@@ -91,7 +230,7 @@ type Shm = crate::shm::ParticleStream;
 struct Shm;
 
 /// The solver state between steps.
-pub struct Solver {
+pub struct Solver<R: SiloRanks = OneProcess> {
     /// The configuration the fill was made with (Reset reloads it).
     start_config: Config,
     /// The live configuration: `start_config` plus every accepted change.
@@ -107,6 +246,7 @@ pub struct Solver {
     /// Pacing reference: wall instant and step at the last (re)start of pacing.
     pace_origin: (Instant, u64),
     report: SolverReport,
+    ranks: R,
 }
 
 /// Steps of the discharge history the solver keeps beyond the rate window before it trims
@@ -116,7 +256,14 @@ const HISTORY_TRIM_SLACK: usize = 4096;
 impl Solver {
     /// Fills (or loads the cached fill) and removes the plug.
     pub fn start(config: Config) -> Result<Solver, SolverError> {
-        let silo = start_silo(&config)?;
+        Solver::start_among(config, OneProcess)
+    }
+}
+
+impl<R: SiloRanks> Solver<R> {
+    /// As [`Solver::start`], the silo stepped with `ranks`; collective.
+    pub fn start_among(config: Config, mut ranks: R) -> Result<Solver<R>, SolverError> {
+        let silo = start_silo(&config, &mut ranks)?;
         let origin_step = silo.world.step_count;
         let report = SolverReport {
             threads: silo.world.threads(),
@@ -133,7 +280,35 @@ impl Solver {
             stepping: None,
             pace_origin: (Instant::now(), origin_step),
             report,
+            ranks,
         })
+    }
+
+    /// Ranks ≥ 1: does what rank 0 orders, with the methods rank 0 runs, until `Stop`.
+    pub fn follow(&mut self) -> Result<(), SolverError> {
+        loop {
+            match self.ranks.next_order()? {
+                Order::Step { gather } => {
+                    self.ranks.step(&mut self.silo)?;
+                    if gather {
+                        self.ranks.gather(&mut self.silo);
+                        self.ranks.release(&mut self.silo);
+                    }
+                }
+                Order::Gather => {
+                    self.ranks.gather(&mut self.silo);
+                    self.ranks.release(&mut self.silo);
+                }
+                Order::Set(changes) => self.set_parameters(&changes),
+                Order::Reset => self.reset()?,
+                Order::Stop => return Ok(()),
+            }
+        }
+    }
+
+    /// Rank 0: every rank leaves its loop (after the last step).
+    pub fn stop_ranks(&mut self) {
+        self.ranks.tell(&Order::Stop);
     }
 
     pub fn silo(&self) -> &Silo {
@@ -223,6 +398,8 @@ impl Solver {
     }
 
     fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) {
+        // Before the next step on every rank: the insert moves alike everywhere.
+        self.ranks.tell(&Order::Set(changes.to_vec()));
         if let Err(e) = self.config.set_parameters(changes) {
             // The node validated the change against the same configuration: not expected.
             error!("solver: refusing an already validated change {changes:?}: {e}");
@@ -246,9 +423,10 @@ impl Solver {
 
     fn reset(&mut self) -> Result<(), SolverError> {
         info!("solver: reset, reloading the settled fill");
+        self.ranks.tell(&Order::Reset);
         // The reloaded world keeps the worker pool the solver loop runs in.
         let pool = self.silo.world.pool();
-        self.silo = start_silo(&self.start_config)?;
+        self.silo = start_silo(&self.start_config, &mut self.ranks)?;
         self.silo.world.set_pool(pool);
         self.sync_silo_config();
         if InsertShape::from_config(&self.config) != InsertShape::from_config(&self.start_config)
@@ -266,32 +444,27 @@ impl Solver {
         Ok(())
     }
 
+    /// The telemetry between steps (every rank gathers the state for it).
     fn send(&mut self, tx: &TelemetrySender) -> bool {
+        self.ranks.tell(&Order::Gather);
+        let contacts = self.ranks.gather(&mut self.silo);
+        let alive = self.send_gathered(tx, contacts);
+        self.ranks.release(&mut self.silo);
+        alive
+    }
+
+    /// The telemetry of the gathered state, with its `contacts` (touching pairs).
+    fn send_gathered(&mut self, tx: &TelemetrySender, contacts: u64) -> bool {
         let t = self.telemetry();
         self.report.telemetry_sent += 1;
-        self.record_state(tx, t.discharge.particles_in_silo);
+        self.record_state(tx, t.discharge.particles_in_silo, contacts);
         tx.send(t)
     }
 
-    /// The bed's state for `/diagnostics`: one pass over the particles and one over the
-    /// listed pairs, at a telemetry instant (not in the step).
-    fn record_state(&self, tx: &TelemetrySender, particles_in_silo: u64) {
+    /// The bed's state for `/diagnostics`: one pass over the particles, at a telemetry
+    /// instant (not in the step).
+    fn record_state(&self, tx: &TelemetrySender, particles_in_silo: u64, contacts: u64) {
         let world = &self.silo.world;
-        let (p, c) = (&world.particles, &world.contacts);
-        // Overlapping listed pairs of active particles (the neighbour list holds every pair
-        // that can touch).
-        let contacts = c
-            .first
-            .iter()
-            .zip(&c.second)
-            .filter(|(&i, &j)| {
-                let (i, j) = (i as usize, j as usize);
-                let reach = p.radius[i] + p.radius[j];
-                p.is_active(i)
-                    && p.is_active(j)
-                    && (p.position[i] - p.position[j]).norm_squared() < reach * reach
-            })
-            .count() as u64;
         tx.health().record_state(
             world.particles.len() as u64,
             particles_in_silo,
@@ -308,8 +481,16 @@ impl Solver {
         shm: &mut Option<Shm>,
     ) -> Result<bool, SolverError> {
         let busy = Instant::now();
-        let active = self.silo.world.particles.active_count() as u64;
-        self.silo.step()?;
+        let active = self.ranks.active(&self.silo);
+        // Known before the step, so that every rank gathers after it when an output reads
+        // the whole state.
+        let k = self.steps_since_origin() + 1;
+        let last = self.stepping == Some(1);
+        let publish = last || k.is_multiple_of(self.steps_per_publish());
+        let gather = publish || shm_due(shm, k);
+        self.ranks.tell(&Order::Step { gather });
+        self.ranks.step(&mut self.silo)?;
+        let contacts = gather.then(|| self.ranks.gather(&mut self.silo));
         self.report.step_seconds += busy.elapsed().as_secs_f64();
         self.report.steps += 1;
         self.report.particle_steps += active;
@@ -318,12 +499,10 @@ impl Solver {
             self.report.particle_steps,
             self.report.step_seconds,
         );
-        let k = self.steps_since_origin();
         if self.publish_shm(shm, k) {
             tx.health()
                 .record_shm(self.report.shm_frames, self.report.shm_dropped);
         }
-        let mut publish = k.is_multiple_of(self.steps_per_publish());
         if self.stepping.is_some() {
             // Co-simulation steps: /clock shows every one of them.
             tx.step_time(self.sim_time_s());
@@ -333,10 +512,16 @@ impl Solver {
             if *left == 0 {
                 self.stepping = None;
                 self.paused = true;
-                publish = true;
             }
         }
-        let alive = !publish || self.send(tx);
+        let alive = match contacts {
+            Some(contacts) => {
+                let alive = !publish || self.send_gathered(tx, contacts);
+                self.ranks.release(&mut self.silo);
+                alive
+            }
+            None => true,
+        };
         self.report.busy_seconds += busy.elapsed().as_secs_f64();
         Ok(alive)
     }
@@ -423,11 +608,12 @@ impl Solver {
 }
 
 /// `Run::start` (fill from the cache or settle, plug removed), keeping only the silo: the
-/// node measures at its own publish instants.
-fn start_silo(config: &Config) -> Result<Silo, SolverError> {
+/// node measures at its own publish instants. Then shares it out among `ranks`.
+fn start_silo(config: &Config, ranks: &mut impl SiloRanks) -> Result<Silo, SolverError> {
     let clock = Instant::now();
     let mut last_log = Instant::now();
-    let run = Run::start(config, |t, s| {
+    let cache = ranks.fill_cache(config);
+    let mut run = Run::start_with_cache(config, cache, |t, s| {
         if last_log.elapsed() >= Duration::from_secs(5) {
             last_log = Instant::now();
             let ke = s.mean_kinetic_energy_j;
@@ -440,7 +626,19 @@ fn start_silo(config: &Config) -> Result<Silo, SolverError> {
         clock.elapsed().as_secs_f64(),
         run.silo.fill_top
     );
+    ranks.decompose(&mut run.silo)?;
     Ok(run.silo)
+}
+
+/// Whether a shared-memory frame is due after step `k`.
+#[cfg(feature = "shm")]
+fn shm_due(shm: &Option<Shm>, k: u64) -> bool {
+    shm.as_ref().is_some_and(|shm| shm.is_due(k))
+}
+
+#[cfg(not(feature = "shm"))]
+fn shm_due(_shm: &Option<Shm>, _k: u64) -> bool {
+    false
 }
 
 #[cfg(feature = "shm")]
@@ -489,6 +687,17 @@ fn run_solver(
     tx: &TelemetrySender,
     rx: &CommandReceiver,
 ) -> Result<SolverReport, SolverError> {
+    if let Some(among) = options.among {
+        // One thread per rank: no worker pool to enter.
+        let mut solver = Solver::start_among(config, (among.ranks)())?;
+        let mut shm = create_shm(&solver.config, &options, &solver.silo);
+        let result = solver.run(tx, rx, &mut shm);
+        if result.is_ok() {
+            solver.stop_ranks();
+        }
+        log_report(solver.report());
+        return result;
+    }
     let solver = Solver::start(config)?;
     // The loop runs inside the solver's worker pool, entered once: with two or more
     // workers that saves a thread hand-off on every step.
@@ -499,7 +708,11 @@ fn run_solver(
         let result = solver.run(tx, rx, &mut shm);
         (result, solver)
     });
-    let report = solver.report();
+    log_report(solver.report());
+    result
+}
+
+fn log_report(report: &SolverReport) {
     info!(
                 "solver: {} steps, {:.1} ns/particle-step in the solver ({:.1} with measurements, telemetry and shm), {} threads, {} telemetry samples, {} shm frames, {} resets",
                 report.steps,
@@ -510,5 +723,4 @@ fn run_solver(
                 report.shm_frames,
                 report.resets
             );
-    result
 }

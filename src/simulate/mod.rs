@@ -213,7 +213,7 @@ impl Run {
         Self::start_with_cache(config, FillCache::READ_WRITE, fill_progress)
     }
 
-    fn start_with_cache(
+    pub(crate) fn start_with_cache(
         config: &Config,
         cache: FillCache,
         mut fill_progress: impl FnMut(Real, &FillSettling),

@@ -115,6 +115,11 @@ impl Node {
         if !ros_args.is_empty() {
             cmd.arg("--ros-args").args(ros_args);
         }
+        Node::spawn_command(cmd)
+    }
+
+    /// Starts `cmd` (a node, e.g. under `mpirun`), its stderr read line by line.
+    pub fn spawn_command(mut cmd: Command) -> Node {
         let mut child = cmd.spawn().expect("start silo-dem node");
         let stderr = child.stderr.take().expect("stderr");
         let (tx, rx) = mpsc::channel();

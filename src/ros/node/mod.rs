@@ -32,7 +32,7 @@ pub use channels::{
 };
 use entities::Entities;
 use node_core::Core;
-pub use options::{RosNodeOptions, ServiceMappingChoice};
+pub use options::{ConfigCheck, RosNodeOptions, ServiceMappingChoice};
 
 #[derive(Debug, Error)]
 pub enum RosNodeError {

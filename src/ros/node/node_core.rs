@@ -59,6 +59,8 @@ pub(super) struct Core {
     /// What the previous `/diagnostics` was computed from.
     pub(super) last_reading: Reading,
     pub(super) tap: Option<Box<dyn PublishTap>>,
+    /// [`super::RosNodeOptions::config_check`].
+    pub(super) config_check: Option<super::options::ConfigCheck>,
 }
 
 impl Core {
@@ -94,6 +96,7 @@ impl Core {
             last_diagnostics: Instant::now(),
             last_reading: Reading::default(),
             tap,
+            config_check: o.config_check,
         };
         // rclcpp announces every declared parameter as new at start-up.
         let event = ParameterEvent {
@@ -192,6 +195,9 @@ impl Core {
 
     pub(super) fn try_apply(&mut self, params: &[msg::Parameter]) -> Result<(), String> {
         let prepared: Prepared = self.store.prepare(params)?;
+        if let Some(check) = self.config_check {
+            check(prepared.config())?;
+        }
         let mut solver = prepared.solver_changes();
         let paused = solver
             .iter()

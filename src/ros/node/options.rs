@@ -60,7 +60,13 @@ pub struct RosNodeOptions {
     pub allow_duplicate_name: bool,
     /// `--ros-args --enclave`: the SROS2 enclave (`None`: rcl's default `/`).
     pub enclave: Option<String>,
+    /// What else refuses a live change (the MPI ranks' limits): the changed configuration,
+    /// `Err(reason)` to refuse.
+    pub config_check: Option<ConfigCheck>,
 }
+
+/// A limit of the solver on the configuration: `Err(reason)` refuses it.
+pub type ConfigCheck = fn(&crate::config::Config) -> Result<(), String>;
 
 /// The publishers that take QoS overrides (unresolved names) and their QoS without any.
 const OVERRIDABLE_PUBLISHERS: [(&str, PublisherQos); 5] = [
@@ -85,6 +91,7 @@ impl Default for RosNodeOptions {
             qos_overrides: Vec::new(),
             allow_duplicate_name: false,
             enclave: None,
+            config_check: None,
         }
     }
 }

@@ -1,0 +1,290 @@
+//! `silo-dem node` under `mpirun` (feature `mpi`): the ROS 2 node on rank 0, the silo over
+//! the ranks. An independent Cyclone DDS peer (tests/python/mpi_node_peer.py) drives a
+//! paused node through the co-simulation services (StepSimulation, a live insert move,
+//! StepSimulation again) and writes what it received; the node over 2 ranks must publish
+//! bitwise what one process publishes. SIGINT on rank 0 ends every rank with status 0 and
+//! leaves a readable recording; what the ranks do not run is refused, at start-up and live.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::node_process::{domain, python, Node};
+
+/// A small cylindrical silo with its insert (2,000 spheres of twice the paper's diameters,
+/// the time step scaled with the collision time), as tests/mpi.rs runs it; no recirculation
+/// (the ranks refuse it), one thread (the ranks run one each), topics at 100 Hz of simulation
+/// time, started paused.
+fn silo_args(fills: &Path) -> Vec<String> {
+    let sets = [
+        "silo.geometry=cylindrical".to_string(),
+        "particles.size_scale=2".into(),
+        "time_step_s=1.4909e-5".into(),
+        "silo.width_m=0.3".into(),
+        "silo.outlet_width_m=0.1".into(),
+        "particles.count=2000".into(),
+        "fill.max_settle_time_s=0.4".into(),
+        format!("fill.cache_dir={}", fills.display()),
+        "discharge.recirculate=false".into(),
+        "solver.threads=1".into(),
+        "publish_rate_hz=100".into(),
+        "paused=true".into(),
+    ];
+    sets.iter()
+        .flat_map(|s| ["--set".to_string(), s.clone()])
+        .collect()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("mpi_node")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The fills of every test here (the first run makes it; the ranks load it).
+fn fills() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_node_fills")
+}
+
+/// `silo-dem node ARGS` as one process (`ranks` None) or under `mpirun -np ranks` (as root
+/// and with more ranks than cores, as CI runs it), on `domain`.
+fn node_command(ranks: Option<usize>, domain: u16, args: &[String]) -> Command {
+    let binary = env!("CARGO_BIN_EXE_silo-dem");
+    let mut cmd = match ranks {
+        None => Command::new(binary),
+        Some(np) => {
+            let mut c = Command::new("mpirun");
+            c.args([
+                "--allow-run-as-root",
+                "--oversubscribe",
+                "-np",
+                &np.to_string(),
+            ])
+            .arg(binary);
+            c
+        }
+    };
+    cmd.arg("node")
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RUST_LOG", "info,rustdds=warn,ros2_client=warn")
+        .env("RUST_BACKTRACE", "0")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    cmd
+}
+
+/// The process to send SIGINT to: the node itself, or rank 0 under mpirun (its pid from
+/// its first log line).
+fn sigint_target(node: &mut Node, ranks: Option<usize>) -> u32 {
+    if ranks.is_none() {
+        return node.child.id();
+    }
+    let lines = node.wait_for_line("say rank 0's pid", Duration::from_secs(60), |l| {
+        l.contains("MPI rank 0 of")
+    });
+    let line = lines.last().unwrap();
+    let at = line.find("(pid ").expect("pid") + 5;
+    line[at..]
+        .split(')')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no pid in {line}"))
+}
+
+fn sigint(pid: u32) {
+    let status = Command::new("kill")
+        .args(["-INT", &pid.to_string()])
+        .status()
+        .expect("run kill");
+    assert!(status.success(), "kill -INT {pid}");
+}
+
+/// Runs the peer against the node on `domain`; what it wrote.
+fn drive(domain: u16, out: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/mpi_node_peer.py");
+    let run = Command::new(python())
+        .arg(&script)
+        .args(["--domain", &domain.to_string(), "--out"])
+        .arg(out)
+        .args([
+            "--steps-before",
+            "6000",
+            "--height",
+            "0.08",
+            "--steps-after",
+            "6000",
+        ])
+        .output()
+        .expect("run the peer");
+    assert!(
+        run.status.success(),
+        "peer: {}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+/// A node (one process or `ranks`) driven by the peer, then stopped by SIGINT (on rank 0);
+/// what the peer received, the exit status and the node's log.
+fn driven_node(
+    ranks: Option<usize>,
+    name: &str,
+    extra: &[&str],
+) -> (serde_json::Value, std::process::ExitStatus, String) {
+    let dir = scratch(name);
+    let domain = domain(if ranks.is_some() { 1 } else { 0 });
+    let mut args = silo_args(&fills());
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let mut node = Node::spawn_command(node_command(ranks, domain, &args));
+    let pid = sigint_target(&mut node, ranks);
+    let received = drive(domain, &dir.join("peer.json"));
+    sigint(pid);
+    let status = node
+        .try_wait_exit(Duration::from_secs(60))
+        .unwrap_or_else(|| {
+            panic!(
+                "{ranks:?} ranks: no exit after SIGINT\n{}",
+                node.drain_log()
+            )
+        });
+    (received, status, node.drain_log())
+}
+
+/// The messages of `topic` in an MCAP file.
+fn recorded(path: &Path, topic: &str) -> usize {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mcap::MessageStream::new(&bytes)
+        .expect("an MCAP file")
+        .map(|m| m.expect("a readable message"))
+        .filter(|m| m.channel.topic == topic)
+        .count()
+}
+
+#[test]
+fn a_node_over_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_refuses_live_recirculation(
+) {
+    let (one, status, log) = driven_node(None, "one", &[]);
+    assert!(status.success(), "one process: {status}\n{log}");
+    let (two, status, log) = driven_node(Some(2), "two", &[]);
+    assert!(status.success(), "2 ranks: {status}\n{log}");
+    for key in [
+        "clocks",
+        "wall_pressure",
+        "discharge_rate",
+        "insert",
+        "diagnostics",
+    ] {
+        assert_eq!(two[key], one[key], "2 ranks vs one process: {key}");
+    }
+    // What was compared holds a discharge and the insert's move (a run where nothing
+    // happens would compare equal too).
+    let rates = one["discharge_rate"].as_array().unwrap();
+    assert!(rates.len() >= 15, "{rates:?}");
+    let last = rates.last().unwrap();
+    assert!(last["cumulative_particles"].as_u64().unwrap() > 0, "{last}");
+    let inserts = one["insert"].as_array().unwrap();
+    let heights: Vec<f64> = inserts
+        .iter()
+        .map(|i| i["height_above_orifice_m"].as_f64().unwrap())
+        .collect();
+    assert!(
+        heights.last().unwrap() > &(heights[0] + 1e-3),
+        "{heights:?}"
+    );
+    assert_eq!(one["set_height"]["successful"], true, "{one}");
+    assert_eq!(two["set_height"]["successful"], true, "{two}");
+    // One process recirculates on request; the ranks refuse it and keep the value.
+    let refusal = two["set_recirculate"]["reason"].as_str().unwrap();
+    assert_eq!(two["set_recirculate"]["successful"], false, "{two}");
+    assert!(
+        refusal.contains("discharge.recirculate = true is out of range {false} under mpirun"),
+        "{refusal}"
+    );
+    assert_eq!(two["recirculate_after"], false, "{two}");
+    assert_eq!(one["set_recirculate"]["successful"], true, "{one}");
+}
+
+/// SIGINT on rank 0 while the silo runs (not paused): every rank leaves its loop, mpirun
+/// exits 0, and the recording rank 0 kept is a whole MCAP file.
+#[test]
+fn sigint_on_rank_0_of_a_running_node_ends_every_rank_with_status_0_and_a_readable_recording() {
+    let dir = scratch("sigint");
+    let mcap = dir.join("node.mcap");
+    let mut args = silo_args(&fills());
+    args.extend(["--set".into(), "paused=false".into(), "--record".into()]);
+    args.push(mcap.display().to_string());
+    let mut node = Node::spawn_command(node_command(Some(2), domain(2), &args));
+    let pid = sigint_target(&mut node, Some(2));
+    node.wait_for_line("start discharging", Duration::from_secs(240), |l| {
+        l.contains("silo_dem::ros::solver") && l.contains("discharging")
+    });
+    // Some telemetry of the running silo first.
+    std::thread::sleep(Duration::from_secs(5));
+    sigint(pid);
+    let status = node
+        .try_wait_exit(Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("no exit after SIGINT\n{}", node.drain_log()));
+    let log = node.drain_log();
+    assert!(status.success(), "{status}\n{log}");
+    assert!(recorded(&mcap, "/silo_dem/wall_pressure") > 0, "{log}");
+    assert!(recorded(&mcap, "/clock") > 0, "{log}");
+}
+
+/// Before any work, alike on every rank: the planar silo, recirculation, a managed node and
+/// more than one thread per rank.
+#[test]
+fn a_node_under_mpirun_refuses_the_planar_silo_recirculation_lifecycle_and_threads() {
+    let refusal = |sets: &[&str]| {
+        let mut args = Vec::new();
+        for s in sets {
+            args.extend(["--set".to_string(), s.to_string()]);
+        }
+        let out = node_command(Some(2), domain(3), &args)
+            .stderr(Stdio::piped())
+            .output()
+            .expect("mpirun (openmpi-bin)");
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!out.status.success(), "{stderr}");
+        assert!(
+            !stderr.contains("filling"),
+            "refused after work began: {stderr}"
+        );
+        stderr
+    };
+    let stderr = refusal(&["discharge.recirculate=false"]);
+    assert!(
+        stderr.contains("silo.geometry = planar is out of range {cylindrical} under mpirun"),
+        "{stderr}"
+    );
+    // The node's default recirculates: refused unless told otherwise.
+    let stderr = refusal(&["silo.geometry=cylindrical"]);
+    assert!(
+        stderr.contains("discharge.recirculate = true is out of range {false} under mpirun"),
+        "{stderr}"
+    );
+    let stderr = refusal(&[
+        "silo.geometry=cylindrical",
+        "discharge.recirculate=false",
+        "lifecycle=true",
+    ]);
+    assert!(
+        stderr.contains("lifecycle = true is out of range {false} under mpirun"),
+        "{stderr}"
+    );
+    let stderr = refusal(&[
+        "silo.geometry=cylindrical",
+        "discharge.recirculate=false",
+        "solver.threads=2",
+    ]);
+    assert!(
+        stderr.contains("solver.threads = 2 is out of range [1, 1] under mpirun"),
+        "{stderr}"
+    );
+}

@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""Independent DDS peer (Cyclone DDS) that drives a paused silo_dem node through the
+co-simulation services and writes what the node published, for tests/mpi_node.rs to compare
+a node over MPI ranks with one process.
+
+    python mpi_node_peer.py --domain D --out FILE.json [--node /silo_dem]
+        [--steps-before N] [--height H] [--steps-after M]
+
+StepSimulation N steps, set insert.height_above_orifice_m = H live, StepSimulation M
+steps, then set discharge.recirculate = true (the answer and the value after it are written,
+whatever they are) and read /diagnostics of the final state. Every wall_pressure, discharge_rate and insert sample and the /clock after each step
+call go to FILE.json, reals as Python writes them (repr: they read back bitwise).
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ros_peer_test import (  # noqa: E402  (the shared mirrors and plumbing)
+    EMPTY, Client, Clock, ClockTracker, DischargeRate, GetParameters, GetSimulationState,
+    InsertState, Parameter, SetParameters, StepSimulation, WallPressure, ns, pv, RESULT_OK,
+)
+from qos_diag_peer_test import BEST_EFFORT, DiagnosticArray  # noqa: E402
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+# Every sample of a co-simulation kept (the node publishes a few per step call).
+ALL = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
+          Policy.History.KeepLast(10000))
+
+
+def plain(sample):
+    """A sample as JSON-able data (dataclasses to dicts)."""
+    if hasattr(sample, "__dataclass_fields__"):
+        return {k: plain(getattr(sample, k)) for k in sample.__dataclass_fields__}
+    if isinstance(sample, (list, tuple)):
+        return [plain(v) for v in sample]
+    return sample
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--node", default="/silo_dem")
+    ap.add_argument("--domain", type=int, required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps-before", type=int, default=400)
+    ap.add_argument("--height", type=float, default=0.08)
+    ap.add_argument("--steps-after", type=int, default=400)
+    ap.add_argument("--ready-timeout", type=float, default=240.0)
+    args = ap.parse_args()
+    node = args.node
+    dp = DomainParticipant(args.domain)
+    readers = {
+        "wall_pressure": DataReader(dp, Topic(dp, f"rt{node}/wall_pressure", WallPressure), qos=ALL),
+        "discharge_rate": DataReader(dp, Topic(dp, f"rt{node}/discharge_rate", DischargeRate), qos=ALL),
+        "insert": DataReader(dp, Topic(dp, f"rt{node}/insert", InsertState), qos=ALL),
+    }
+    diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos=BEST_EFFORT)
+    clock = ClockTracker(DataReader(dp, Topic(dp, "rt/clock", Clock), qos=ALL))
+    step = Client(dp, node, "step_simulation", StepSimulation)
+    state = Client(dp, node, "get_simulation_state", GetSimulationState)
+    params = Client(dp, node, "set_parameters", SetParameters)
+    get = Client(dp, node, "get_parameters", GetParameters)
+    got = {k: [] for k in readers}
+
+    def drain():
+        # Not the sample at t = 0, which the node may publish before this peer is matched.
+        for name, r in readers.items():
+            got[name] += [plain(s) for s in r.take(10000) if ns(s.header.stamp) > 0]
+
+    # The node answers once it is up; a step asked during the fill runs after it.
+    deadline = time.time() + args.ready_timeout
+    while True:
+        try:
+            state.call(timeout_s=2.0, **{k: 0 for k in EMPTY})
+            break
+        except TimeoutError:
+            if time.time() > deadline:
+                sys.exit("the node does not answer get_simulation_state")
+    out = {"clocks": []}
+
+    def step_and_settle(n):
+        r = step.call(timeout_s=600.0, steps=n).result
+        if r.result != RESULT_OK:
+            sys.exit(f"StepSimulation({n}): {r.result} {r.error_message}")
+        c = clock.settled(quiet_s=1.0, max_s=10.0)
+        out["clocks"].append(ns(c.clock) if c else None)
+        # The samples of the last step arrive with its reply or just after.
+        time.sleep(0.5)
+        drain()
+
+    def set1(name, value):
+        r = params.call(timeout_s=10.0, parameters=[Parameter(name=name, value=pv(value))]).results[0]
+        return {"successful": r.successful, "reason": r.reason}
+
+    step_and_settle(args.steps_before)
+    out["set_height"] = set1("insert.height_above_orifice_m", args.height)
+    step_and_settle(args.steps_after)
+    # The bed's state of the last step, as /diagnostics (once per wall second) says it.
+    diagnostics.take(1000)
+    time.sleep(2.5)
+    last = diagnostics.take(1000)
+    if last:
+        out["diagnostics"] = {kv.key: kv.value for st in last[-1].status for kv in st.values
+                              if kv.key in ("particles in the silo", "contacts per particle",
+                                            "kinetic energy (J)", "steps since start")}
+    out["set_recirculate"] = set1("discharge.recirculate", True)
+    value = get.call(timeout_s=10.0, names=["discharge.recirculate"]).values[0]
+    out["recirculate_after"] = value.bool_value
+    out.update(got)
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"{sum(len(v) for v in got.values())} samples, clocks {out['clocks']}")
+
+
+if __name__ == "__main__":
+    main()
