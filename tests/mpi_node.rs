@@ -1,9 +1,10 @@
 //! `silo-dem node` under `mpirun` (feature `mpi`): the ROS 2 node on rank 0, the silo over
 //! the ranks. An independent Cyclone DDS peer (tests/python/mpi_node_peer.py) drives a
 //! paused node through the co-simulation services (StepSimulation, a live insert move,
-//! StepSimulation again) and writes what it received; the node over 2 ranks must publish
-//! bitwise what one process publishes. SIGINT on rank 0 ends every rank with status 0 and
-//! leaves a readable recording; what the ranks do not run is refused, at start-up and live.
+//! StepSimulation again) and writes what it received; the node over 1 and 2 ranks must
+//! publish bitwise what one process publishes. SIGINT on rank 0 ends every rank with status 0
+//! and leaves a readable recording; what the ranks do not run is refused, at start-up and
+//! live.
 
 mod common;
 
@@ -168,20 +169,27 @@ fn recorded(path: &Path, topic: &str) -> usize {
 }
 
 #[test]
-fn a_node_over_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_refuses_live_recirculation(
+fn a_node_over_1_and_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_refuses_live_recirculation(
 ) {
     let (one, status, log) = driven_node(None, "one", &[]);
     assert!(status.success(), "one process: {status}\n{log}");
-    let (two, status, log) = driven_node(Some(2), "two", &[]);
-    assert!(status.success(), "2 ranks: {status}\n{log}");
-    for key in [
-        "clocks",
-        "wall_pressure",
-        "discharge_rate",
-        "insert",
-        "diagnostics",
-    ] {
-        assert_eq!(two[key], one[key], "2 ranks vs one process: {key}");
+    let mut two = serde_json::Value::Null;
+    for ranks in [1, 2] {
+        let (received, status, log) = driven_node(Some(ranks), &format!("np{ranks}"), &[]);
+        assert!(status.success(), "{ranks} ranks: {status}\n{log}");
+        for key in [
+            "clocks",
+            "wall_pressure",
+            "discharge_rate",
+            "insert",
+            "diagnostics",
+        ] {
+            assert_eq!(
+                received[key], one[key],
+                "{ranks} ranks vs one process: {key}"
+            );
+        }
+        two = received;
     }
     // What was compared holds a discharge and the insert's move (a run where nothing
     // happens would compare equal too).
