@@ -120,6 +120,8 @@ fn drive(domain: u16, out: &Path) -> serde_json::Value {
             "0.08",
             "--steps-after",
             "6000",
+            "--steps-after-reset",
+            "3000",
         ])
         .output()
         .expect("run the peer");
@@ -132,7 +134,8 @@ fn drive(domain: u16, out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
 }
 
-/// A node (one process or `ranks`) driven by the peer, then stopped by SIGINT (on rank 0);
+/// A node (one process or `ranks`) driven by the peer (6,000 steps, the insert raised,
+/// 6,000 steps, ResetSimulation, 3,000 steps), then stopped by SIGINT (on rank 0);
 /// what the peer received, the exit status and the node's log.
 fn driven_node(
     ranks: Option<usize>,
@@ -191,21 +194,20 @@ fn a_node_over_1_and_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_
         }
         two = received;
     }
-    // What was compared holds a discharge and the insert's move (a run where nothing
-    // happens would compare equal too).
+    // What was compared holds a discharge, the insert's move and a reset (a run where
+    // nothing happens would compare equal too).
     let rates = one["discharge_rate"].as_array().unwrap();
     assert!(rates.len() >= 15, "{rates:?}");
-    let last = rates.last().unwrap();
-    assert!(last["cumulative_particles"].as_u64().unwrap() > 0, "{last}");
+    let count = |r: &serde_json::Value| r["cumulative_particles"].as_u64().unwrap();
+    assert!(rates.iter().map(count).max().unwrap() > 0, "{rates:?}");
+    assert_eq!(count(rates.last().unwrap()), 0, "no reset: {rates:?}");
     let inserts = one["insert"].as_array().unwrap();
     let heights: Vec<f64> = inserts
         .iter()
         .map(|i| i["height_above_orifice_m"].as_f64().unwrap())
         .collect();
-    assert!(
-        heights.last().unwrap() > &(heights[0] + 1e-3),
-        "{heights:?}"
-    );
+    let highest = heights.iter().copied().fold(f64::MIN, f64::max);
+    assert!(highest > heights[0] + 1e-3, "{heights:?}");
     assert_eq!(one["set_height"]["successful"], true, "{one}");
     assert_eq!(two["set_height"]["successful"], true, "{two}");
     // One process recirculates on request; the ranks refuse it and keep the value.

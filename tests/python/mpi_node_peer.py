@@ -4,12 +4,14 @@ co-simulation services and writes what the node published, for tests/mpi_node.rs
 a node over MPI ranks with one process.
 
     python mpi_node_peer.py --domain D --out FILE.json [--node /silo_dem]
-        [--steps-before N] [--height H] [--steps-after M]
+        [--steps-before N] [--height H] [--steps-after M] [--steps-after-reset K]
 
-StepSimulation N steps, set insert.height_above_orifice_m = H live, StepSimulation M
-steps, then set discharge.recirculate = true (the answer and the value after it are written,
-whatever they are) and read /diagnostics of the final state. Every wall_pressure, discharge_rate and insert sample and the /clock after each step
-call go to FILE.json, reals as Python writes them (repr: they read back bitwise).
+StepSimulation N steps, set insert.height_above_orifice_m = H live, StepSimulation M steps,
+read /diagnostics of that state; with K, ResetSimulation and StepSimulation K steps (the
+insert moves to the live height from the start fill's); then set discharge.recirculate =
+true (the answer and the value after it are written, whatever they are). Every
+wall_pressure, discharge_rate and insert sample and the /clock after each step call go to
+FILE.json, reals as Python writes them (repr: they read back bitwise).
 """
 
 import argparse
@@ -21,7 +23,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from ros_peer_test import (  # noqa: E402  (the shared mirrors and plumbing)
     EMPTY, Client, Clock, ClockTracker, DischargeRate, GetParameters, GetSimulationState,
-    InsertState, Parameter, SetParameters, StepSimulation, WallPressure, ns, pv, RESULT_OK,
+    InsertState, Parameter, ResetSimulation, SetParameters, StepSimulation, WallPressure, ns, pv,
+    RESULT_OK,
 )
 from qos_diag_peer_test import BEST_EFFORT, DiagnosticArray  # noqa: E402
 
@@ -53,6 +56,7 @@ def main():
     ap.add_argument("--steps-before", type=int, default=400)
     ap.add_argument("--height", type=float, default=0.08)
     ap.add_argument("--steps-after", type=int, default=400)
+    ap.add_argument("--steps-after-reset", type=int, default=0)
     ap.add_argument("--ready-timeout", type=float, default=240.0)
     args = ap.parse_args()
     node = args.node
@@ -68,6 +72,7 @@ def main():
     state = Client(dp, node, "get_simulation_state", GetSimulationState)
     params = Client(dp, node, "set_parameters", SetParameters)
     get = Client(dp, node, "get_parameters", GetParameters)
+    reset = Client(dp, node, "reset_simulation", ResetSimulation)
     got = {k: [] for k in readers}
 
     def drain():
@@ -111,6 +116,11 @@ def main():
         out["diagnostics"] = {kv.key: kv.value for st in last[-1].status for kv in st.values
                               if kv.key in ("particles in the silo", "contacts per particle",
                                             "kinetic energy (J)", "steps since start")}
+    if args.steps_after_reset > 0:
+        r = reset.call(timeout_s=300.0, scope=0).result
+        if r.result != RESULT_OK:
+            sys.exit(f"ResetSimulation: {r.result} {r.error_message}")
+        step_and_settle(args.steps_after_reset)
     out["set_recirculate"] = set1("discharge.recirculate", True)
     value = get.call(timeout_s=10.0, names=["discharge.recirculate"]).values[0]
     out["recirculate_after"] = value.bool_value
