@@ -217,9 +217,10 @@ fn as_rank(mut world: World) {
     let crossings = domain.sum(domain.stats.crossings as f64);
     let lost = domain.sum(domain.stats.lost_springs as f64);
     let carried = domain.sum(domain.stats.springs_taken as f64);
+    let (rebalances, kept) = (domain.stats.rebalances, domain.stats.cuts_kept);
     if let Some(owned) = domain.gather_to_root(&mut world.particles) {
         println!(
-            "state digest: {}\n{crossings} boundary crossings, {carried} springs carried, {lost} springs lost",
+            "state digest: {}\n{crossings} boundary crossings, {carried} springs carried, {lost} springs lost, {rebalances} rebalances, {kept} cuts kept",
             bench::state_digest(&world.particles, |i| owned[i])
         );
     }
@@ -347,6 +348,34 @@ fn a_bed_sinking_with_its_floor_hands_its_lasting_springs_over_the_slab_edge_bit
 /// their floor (see [`sinking_bed`]): a bed tall enough for three slabs a halo thick.
 fn tall_sinking_bed() -> World {
     sinking_bed_of(3468, 0.15)
+}
+
+const RECUT: &str =
+    "a_bed_sinking_through_the_slab_edges_is_cut_again_at_equal_counts_bitwise_on_2_and_3_ranks";
+
+/// The load balance: the tall bed sinking with its floor passes down through the slab edges
+/// cut at step 0, so the lower ranks fill and the upper ones empty (as in a draining silo);
+/// at the rebuilds where the fullest rank owns over 1.2 times the mean, every rank gathers
+/// the whole state with its springs and wall slots and the slabs are cut again at equal
+/// counts. The digest stays one process's at 2 and 3 ranks. With the gathered pair springs
+/// zeroed in the re-cut the digest differs (tried).
+#[test]
+fn a_bed_sinking_through_the_slab_edges_is_cut_again_at_equal_counts_bitwise_on_2_and_3_ranks() {
+    if std::env::var_os(RANK_CASE).is_some() {
+        return as_rank(tall_sinking_bed());
+    }
+    let reference = one_process_digest(tall_sinking_bed(), 1000);
+    for ranks in [2, 3] {
+        let text = this_test_as_ranks(RECUT, ranks);
+        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        let rebalances = count_before(&text, "rebalances");
+        assert!(
+            rebalances >= 2,
+            "{ranks} ranks: {rebalances} re-cuts\n{text}"
+        );
+        println!("{ranks} ranks: {rebalances} rebalances");
+    }
 }
 
 const CHECKPOINT: &str =

@@ -33,13 +33,19 @@ pub struct RankBench {
     /// Particles handed from one rank to another over the whole run.
     pub crossings: u64,
     pub lost_springs: u64,
+    /// Re-cuts of the slabs at equal counts as the owned counts drifted apart, and those
+    /// not made (a slab would have been thinner than the halo).
+    pub rebalances: u64,
+    pub cuts_kept: u64,
+    /// The slowest rank's wall-clock seconds in the re-cuts (untimed steps included).
+    pub rebalance_seconds: Real,
 }
 
 impl std::fmt::Display for RankBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, compute seconds per rank {:.3?}, {} boundary crossings, {} springs lost",
+            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, compute seconds per rank {:.3?}, {} boundary crossings, {} springs lost, {} rebalances ({} cuts kept, {:.3} s)",
             self.result,
             self.ranks,
             self.owned,
@@ -48,7 +54,10 @@ impl std::fmt::Display for RankBench {
             100.0 * self.communication_share,
             self.compute_seconds,
             self.crossings,
-            self.lost_springs
+            self.lost_springs,
+            self.rebalances,
+            self.cuts_kept,
+            self.rebalance_seconds
         )
     }
 }
@@ -111,5 +120,9 @@ pub fn run(
         compute_seconds,
         crossings: domain.sum(domain.stats.crossings as f64) as u64,
         lost_springs: domain.sum(domain.stats.lost_springs as f64) as u64,
+        // Alike on every rank.
+        rebalances: domain.stats.rebalances,
+        cuts_kept: domain.stats.cuts_kept,
+        rebalance_seconds: domain.max(domain.stats.rebalance_seconds),
     })
 }

@@ -25,7 +25,7 @@ use super::{Domain, DomainError, Role};
 
 /// Reals per gathered particle: its id, position, velocity, angular velocity, force, torque,
 /// reference position, flags.
-const PARTICLE: usize = 1 + 6 * 3 + 1;
+pub(super) const PARTICLE: usize = 1 + 6 * 3 + 1;
 /// Reals per gathered pair: its ids and its spring.
 const PAIR: usize = 2 + 3;
 /// Reals per gathered wall slot: the particle's id, wall, segment, in-contact flag, spring,
@@ -70,7 +70,7 @@ impl Domain {
 
     /// Gathers the one-process world on rank 0 (None elsewhere). Collective.
     pub fn gather_world(&self, world: &World) -> Option<GatheredWorld> {
-        let mine = self.pack_owned(world);
+        let mine = self.pack_owned(&world.particles, &world.contacts);
         let root = self.comm.process_at_rank(0);
         if self.rank != 0 {
             root.send(&mine[..]);
@@ -81,13 +81,20 @@ impl Domain {
             let (message, _) = self.comm.process_at_rank(r as i32).receive_vec::<f64>();
             messages.push(message);
         }
-        Some(assemble(world, &messages))
+        let messages: Vec<&[f64]> = messages.iter().map(|m| &m[..]).collect();
+        let (particles, contacts) = assemble(&world.particles, &world.contacts, &messages);
+        let mut walls = world.walls.clone();
+        tally_last_step(&particles, &contacts, &mut walls);
+        Some(GatheredWorld {
+            particles,
+            contacts,
+            walls,
+        })
     }
 
     /// This rank's owned particles, their pairs and their wall slots, in id order: three
     /// counts, then the three lists.
-    fn pack_owned(&self, world: &World) -> Vec<f64> {
-        let (particles, contacts) = (&world.particles, &world.contacts);
+    pub(super) fn pack_owned(&self, particles: &ParticleSet, contacts: &ContactSet) -> Vec<f64> {
         let owned = (0..particles.len()).filter(|&i| self.role[i] == Role::Owned);
         let (mut states, mut pairs, mut slots) = (Vec::new(), Vec::new(), Vec::new());
         for i in owned {
@@ -192,7 +199,7 @@ impl Domain {
 }
 
 /// A rank's message: its particles' states, its pairs, its wall slots.
-fn parts(m: &[f64]) -> (&[f64], &[f64], &[f64]) {
+pub(super) fn parts(m: &[f64]) -> (&[f64], &[f64], &[f64]) {
     let (states, pairs) = (m[0] as usize * PARTICLE, m[1] as usize * PAIR);
     let rest = &m[3..];
     (
@@ -202,11 +209,16 @@ fn parts(m: &[f64]) -> (&[f64], &[f64], &[f64]) {
     )
 }
 
-/// Rank 0's world with every rank's owned parts written over it, in id order.
-fn assemble(world: &World, messages: &[Vec<f64>]) -> GatheredWorld {
-    let n = world.particles.len();
-    let mut particles = world.particles.clone();
-    let mut reference = world.contacts.reference_position.clone();
+/// This rank's particles and lists with every rank's owned parts written over them, in id
+/// order: the one-process particles and lists.
+pub(super) fn assemble(
+    particles: &ParticleSet,
+    local: &ContactSet,
+    messages: &[&[f64]],
+) -> (ParticleSet, ContactSet) {
+    let n = particles.len();
+    let mut particles = particles.clone();
+    let mut reference = local.reference_position.clone();
     let mut pair_offsets = vec![0u32; n + 1];
     let mut wall_count = vec![0u8; n];
     for message in messages {
@@ -244,7 +256,7 @@ fn assemble(world: &World, messages: &[Vec<f64>]) -> GatheredWorld {
     // Each particle's pairs and slots come from its one owner, in order: copy them in runs.
     let mut pair_cursor = pair_offsets[..n].to_vec();
     let mut wall_cursor = wall_offsets[..n].to_vec();
-    for message in messages {
+    for &message in messages {
         let (_, message_pairs, slots) = parts(message);
         for p in message_pairs.chunks_exact(PAIR) {
             let a = p[0] as usize;
@@ -267,7 +279,6 @@ fn assemble(world: &World, messages: &[Vec<f64>]) -> GatheredWorld {
             };
         }
     }
-    let local = &world.contacts;
     let mut contacts = ContactSet {
         skin: local.skin,
         first,
@@ -290,13 +301,7 @@ fn assemble(world: &World, messages: &[Vec<f64>]) -> GatheredWorld {
         ..ContactSet::default()
     };
     contacts.renumber_deferred_pairs(n);
-    let mut walls = world.walls.clone();
-    tally_last_step(&particles, &contacts, &mut walls);
-    GatheredWorld {
-        particles,
-        contacts,
-        walls,
-    }
+    (particles, contacts)
 }
 
 /// The last step's wall-segment sums from the wall slots, as the one-process step sums them:

@@ -14,6 +14,7 @@
 //! particle per step on every rank; docs/mpi.md says how a compact local numbering keeps the
 //! order. See docs/mpi.md for the design and the measured figures.
 
+mod balance;
 pub mod bench;
 mod checkpoint;
 mod halo;
@@ -36,6 +37,7 @@ use crate::math::Real;
 use crate::neighbors::ContactSet;
 use crate::particles::ParticleSet;
 use crate::world::{StepHook, World};
+use balance::Balance;
 use halo::{Halo, Neighbours};
 
 /// What a particle is to this rank.
@@ -77,6 +79,14 @@ pub struct DomainStats {
     /// Springs or wall slots of a migrant that the receiver had not listed (none if the
     /// halo is wide enough: see [`migration`]).
     pub lost_springs: u64,
+    /// Re-cuts of the slabs at equal counts ([`balance`]; alike on every rank).
+    pub rebalances: u64,
+    /// Re-cuts not made because a slab would have been thinner than the halo.
+    pub cuts_kept: u64,
+    /// Particles this rank took from another at the re-cuts.
+    pub rebalance_moved: u64,
+    /// Wall-clock seconds in the re-cuts (their gathers included).
+    pub rebalance_seconds: f64,
 }
 
 /// This rank's part of a decomposed world.
@@ -91,6 +101,7 @@ pub struct Domain {
     halo: Halo,
     /// Scratch of the hand-over: side + 1 of each particle leaving.
     leaving: Vec<u8>,
+    balance: Balance,
     pub stats: DomainStats,
 }
 
@@ -128,6 +139,7 @@ impl Domain {
             role,
             halo: Halo::default(),
             leaving: Vec::new(),
+            balance: Balance::new(size),
             stats: DomainStats::default(),
         };
         domain.renew_ghosts(&mut world.particles);
@@ -174,6 +186,11 @@ impl Domain {
         self.role.iter().filter(|r| **r == Role::Owned).count()
     }
 
+    /// Each rank's owned count at the last rebuild (before a re-cut), on every rank.
+    pub fn owned_at_last_rebuild(&self) -> &[u64] {
+        &self.balance.owned
+    }
+
     /// Ghosts this rank holds.
     pub fn ghosts(&self) -> usize {
         self.halo.receive[0].len() + self.halo.receive[1].len()
@@ -200,7 +217,9 @@ impl StepHook for Domain {
         self.comm
             .all_reduce_into(&u8::from(must_rebuild), &mut any, SystemOperation::max());
         if any != 0 {
-            self.stats.crossings += self.hand_over(particles, contacts);
+            if !self.rebalance_if_uneven(particles, contacts) {
+                self.stats.crossings += self.hand_over(particles, contacts);
+            }
             self.renew_ghosts(particles);
         }
         self.stats.communication_seconds += clock.elapsed().as_secs_f64();

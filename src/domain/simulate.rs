@@ -256,9 +256,11 @@ impl Partners for Ranks {
         let halo = domain.sum(stats.halo_bytes as f64) / stats.steps.max(1) as f64;
         let communicating = domain.max(stats.communication_seconds);
         let size = domain.size;
+        let (rebalances, kept) = (stats.rebalances, stats.cuts_kept);
+        let recutting = domain.max(stats.rebalance_seconds);
         if self.rank == 0 {
             self.report = Some(format!(
-                "over {size} MPI ranks: {crossings} boundary crossings, {lost} springs lost, halo {halo:.0} bytes per step, {communicating:.2} s communicating (the slowest rank's, waiting included)"
+                "over {size} MPI ranks: {crossings} boundary crossings, {lost} springs lost, {rebalances} rebalances ({kept} cuts kept, {recutting:.2} s), halo {halo:.0} bytes per step, {communicating:.2} s communicating (the slowest rank's, waiting included)"
             ));
         }
     }
