@@ -561,59 +561,73 @@ fn summary_without_wall_times(dir: &std::path::Path) -> serde_json::Value {
     summary
 }
 
-/// `simulate` of a small cylindrical silo with its insert (2,000 spheres of twice the paper's
-/// diameters, the time step scaled with the collision time) discharging for 0.2 s, the
-/// insert raised by `--set-at` at 0.06 s (it then rises at its bounded speed): one process,
-/// `-np 2` and `-np 3` write the same `timeseries.csv` (discharge counts, ring pressures,
-/// insert force and height) and the same `summary.json` apart from its wall-clock fields.
-/// The one process fills and caches the fill; the ranks load it (rank 0 says it is there).
+/// `simulate` of the small cylindrical silo with its insert (2,000 spheres of twice the
+/// paper's diameters, the time step scaled with the collision time, a 0.4 s settle, outputs
+/// every 0.02 s) with an outlet `outlet` wide for `duration`, `extra` arguments after, in
+/// `base`/`ranks`, as one process (`ranks` None) or under `mpirun`; the fill is cached in
+/// `base`/fills (the one process fills; the ranks load it). Returns the output directory and
+/// what it printed, with the checks every run passes.
+fn simulate_small_silo(
+    base: &std::path::Path,
+    ranks: Option<usize>,
+    outlet: &str,
+    duration: &str,
+    extra: &[&str],
+) -> (std::path::PathBuf, String) {
+    let fill_dir = format!("fill.cache_dir={}", base.join("fills").display());
+    let outlet = format!("silo.outlet_width_m={outlet}");
+    let out = base.join(format!("{ranks:?}"));
+    let out_text = out.display().to_string();
+    let mut args = vec![
+        "simulate",
+        "--set",
+        "silo.geometry=cylindrical",
+        "--set",
+        "particles.size_scale=2",
+        "--set",
+        "time_step_s=1.4909e-5",
+        "--set",
+        "silo.width_m=0.3",
+        "--set",
+        &outlet,
+        "--set",
+        "particles.count=2000",
+        "--set",
+        "fill.max_settle_time_s=0.4",
+        "--set",
+        "measure.output_interval_s=0.02",
+        "--set",
+        &fill_dir,
+        "--threads",
+        "1",
+        "--duration",
+        duration,
+        "--out",
+        &out_text,
+    ];
+    args.extend_from_slice(extra);
+    let text = stdout_of(ranks, &args);
+    // Rank 0 alone prints, and says it ran over ranks (a build without MPI under mpirun
+    // would run N one-process copies and print N summaries).
+    assert_eq!(text.matches("discharged ").count(), 1, "{text}");
+    if let Some(np) = ranks {
+        assert!(text.contains(&format!("over {np} MPI ranks")), "{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+    }
+    (out, text)
+}
+
+/// The small silo discharging for 0.2 s, the insert raised by `--set-at` at 0.06 s (it then
+/// rises at its bounded speed): one process, `-np 2` and `-np 3` write the same
+/// `timeseries.csv` (discharge counts, ring pressures, insert force and height) and the same
+/// `summary.json` apart from its wall-clock fields.
 #[test]
 fn simulate_on_the_cylindrical_silo_with_a_live_insert_move_is_one_process_on_2_and_3_ranks() {
     let base = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_simulate");
     let _ = std::fs::remove_dir_all(&base);
-    let fills = base.join("fills");
-    let fill_dir = format!("fill.cache_dir={}", fills.display());
     let run = |ranks: Option<usize>| {
-        let out = base.join(format!("{ranks:?}"));
-        let out_text = out.display().to_string();
-        let args = [
-            "simulate",
-            "--set",
-            "silo.geometry=cylindrical",
-            "--set",
-            "particles.size_scale=2",
-            "--set",
-            "time_step_s=1.4909e-5",
-            "--set",
-            "silo.width_m=0.3",
-            "--set",
-            "silo.outlet_width_m=0.1",
-            "--set",
-            "particles.count=2000",
-            "--set",
-            "fill.max_settle_time_s=0.4",
-            "--set",
-            "measure.output_interval_s=0.02",
-            "--set",
-            &fill_dir,
-            "--threads",
-            "1",
-            "--duration",
-            "0.2",
-            "--set-at",
-            "0.06:insert.height_above_orifice_m=0.08",
-            "--out",
-            &out_text,
-        ];
-        let text = stdout_of(ranks, &args);
-        // Rank 0 alone prints, and says it ran over ranks (a build without MPI under mpirun
-        // would run N one-process copies and print N summaries).
-        assert_eq!(text.matches("discharged ").count(), 1, "{text}");
-        if let Some(np) = ranks {
-            assert!(text.contains(&format!("over {np} MPI ranks")), "{text}");
-            assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
-        }
-        out
+        let raise = ["--set-at", "0.06:insert.height_above_orifice_m=0.08"];
+        simulate_small_silo(&base, ranks, "0.1", "0.2", &raise).0
     };
     let one = run(None);
     let csv = std::fs::read_to_string(one.join("timeseries.csv")).expect("timeseries.csv");
@@ -633,6 +647,36 @@ fn simulate_on_the_cylindrical_silo_with_a_live_insert_move_is_one_process_on_2_
             summary_without_wall_times(&dir),
             summary,
             "{ranks} ranks: summary.json"
+        );
+    }
+}
+
+/// The load balance in `simulate`: the small silo with an outlet 0.2 m wide drains 1,414 of
+/// its 2,000 spheres in 0.3 s (measured), the bed's top falling through the slab edges; the
+/// slabs are cut again as the counts drift apart (at 3 ranks, once the bed is short, some
+/// re-cuts would leave a slab thinner than the halo and keep the old cut), and the outputs
+/// stay one process's.
+#[test]
+fn simulate_of_a_draining_silo_cuts_the_slabs_again_and_is_one_process_on_2_and_3_ranks() {
+    let base = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_simulate_draining");
+    let _ = std::fs::remove_dir_all(&base);
+    let run = |ranks| simulate_small_silo(&base, ranks, "0.2", "0.3", &[]);
+    let (one, _) = run(None);
+    let csv = std::fs::read_to_string(one.join("timeseries.csv")).expect("timeseries.csv");
+    let summary = summary_without_wall_times(&one);
+    for ranks in [2, 3] {
+        let (dir, text) = run(Some(ranks));
+        let other = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
+        assert_eq!(other, csv, "{ranks} ranks: timeseries.csv");
+        assert_eq!(
+            summary_without_wall_times(&dir),
+            summary,
+            "{ranks} ranks: summary.json"
+        );
+        let rebalances = count_before(&text, "rebalances");
+        assert!(
+            rebalances >= 2,
+            "{ranks} ranks: {rebalances} re-cuts\n{text}"
         );
     }
 }
