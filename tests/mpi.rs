@@ -355,7 +355,7 @@ const RECUT: &str =
 
 /// The load balance: the tall bed sinking with its floor passes down through the slab edges
 /// cut at step 0, so the lower ranks fill and the upper ones empty (as in a draining silo);
-/// at the rebuilds where the fullest rank owns over 1.2 times the mean, every rank gathers
+/// at the rebuilds where the fullest rank owns over 1.05 times the mean, every rank gathers
 /// the whole state with its springs and wall slots and the slabs are cut again at equal
 /// counts. The digest stays one process's at 2 and 3 ranks. With the gathered pair springs
 /// zeroed in the re-cut the digest differs (tried).

@@ -20,11 +20,12 @@ use crate::particles::ParticleSet;
 use super::checkpoint::{assemble, parts, PARTICLE};
 use super::{Domain, Role, Slabs};
 
-/// The largest owned count over the mean above which the slabs are cut again. Measured on a
-/// draining 10^5 cylinder at 2 ranks (docs/mpi.md, "Load balance"): a re-cut costs about as
-/// much as a few dozen steps, and the ranks' step time follows the fullest rank, so a fifth
-/// more than the mean (a sixth of the pair of ranks' time lost) is worth a re-cut.
-pub const IMBALANCE_THRESHOLD: f64 = 1.2;
+/// The largest owned count over the mean above which the slabs are cut again. Chosen from a
+/// draining 10^5 cylinder at 2 ranks (docs/mpi.md, "Load balance"): a re-cut cost under a
+/// second, the imbalance grew by 2–9·10^-5 of the mean per step at 75–250 ms a step, and the
+/// ranks' step follows the fullest rank; the threshold t that minimises re-cuts plus the
+/// steps lost to imbalance, t − 1 = sqrt(2 × cost × growth / step), is 1.02–1.05 there.
+pub const IMBALANCE_THRESHOLD: f64 = 1.05;
 
 /// Scratch of the re-cut's gathers, kept between rebuilds (a re-cut is no steady step).
 #[derive(Debug, Default)]
