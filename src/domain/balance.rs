@@ -22,9 +22,10 @@ use super::{Domain, Role, Slabs};
 
 /// The largest owned count over the mean above which the slabs are cut again. Chosen from a
 /// draining 10^5 cylinder at 2 ranks (docs/mpi.md, "Load balance"): a re-cut cost under a
-/// second, the imbalance grew by 2–9·10^-5 of the mean per step at 75–250 ms a step, and the
+/// second, the imbalance grew by 2–6·10^-5 of the mean per step at 75–92 ms a step, and the
 /// ranks' step follows the fullest rank; the threshold t that minimises re-cuts plus the
-/// steps lost to imbalance, t − 1 = sqrt(2 × cost × growth / step), is 1.02–1.05 there.
+/// steps lost to imbalance, t − 1 = sqrt(2 × cost × growth / step), is 1.02–1.04 there, and
+/// 1.05 loses within a point of the least.
 pub const IMBALANCE_THRESHOLD: f64 = 1.05;
 
 /// Scratch of the re-cut's gathers, kept between rebuilds (a re-cut is no steady step).
