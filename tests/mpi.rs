@@ -183,13 +183,28 @@ fn a_rising_floor_pushes_columns_through_the_slab_edges_bitwise_as_one_process_o
     }
     // Measured: 329 touching pairs at the end; 501 crossings carrying 453 springs and wall
     // slots at 2 ranks, 822 and 471 at 3.
-    let reference = one_process_digest(rising_columns(), 100);
-    for ranks in [2, 3] {
-        let text = this_test_as_ranks(COLUMNS, ranks);
-        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
-        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+    for text in as_ranks_is_one_process(COLUMNS, rising_columns, 100, &[2, 3]) {
         assert!(count_before(&text, "springs carried") > 0, "{text}");
     }
+}
+
+/// The test `name` run as each of `ranks` ranks of `world`: each gives the digest of one
+/// process (with more than `touching` pairs carrying history at the end) and loses no spring.
+/// Their outputs.
+fn as_ranks_is_one_process(
+    name: &str,
+    world: fn() -> World,
+    touching: usize,
+    ranks: &[usize],
+) -> Vec<String> {
+    let reference = one_process_digest(world(), touching);
+    let check = |&ranks: &usize| {
+        let text = this_test_as_ranks(name, ranks);
+        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
+        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        text
+    };
+    ranks.iter().map(check).collect()
 }
 
 /// `world` stepped in this process: its digest, once more than `touching` pairs carry
@@ -364,11 +379,12 @@ fn a_bed_sinking_through_the_slab_edges_is_cut_again_at_equal_counts_bitwise_on_
     if std::env::var_os(RANK_CASE).is_some() {
         return as_rank(tall_sinking_bed());
     }
-    let reference = one_process_digest(tall_sinking_bed(), 1000);
-    for ranks in [2, 3] {
-        let text = this_test_as_ranks(RECUT, ranks);
-        assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
-        assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+    for (ranks, text) in [2, 3].into_iter().zip(as_ranks_is_one_process(
+        RECUT,
+        tall_sinking_bed,
+        1000,
+        &[2, 3],
+    )) {
         let rebalances = count_before(&text, "rebalances");
         assert!(
             rebalances >= 2,
