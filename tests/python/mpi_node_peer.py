@@ -58,6 +58,7 @@ def main():
     ap.add_argument("--steps-after", type=int, default=400)
     ap.add_argument("--steps-after-reset", type=int, default=0)
     ap.add_argument("--ready-timeout", type=float, default=240.0)
+    ap.add_argument("--settle-timeout", type=float, default=120.0)
     args = ap.parse_args()
     node = args.node
     dp = DomainParticipant(args.domain)
@@ -75,10 +76,14 @@ def main():
     reset = Client(dp, node, "reset_simulation", ResetSimulation)
     got = {k: [] for k in readers}
 
+    stamps = {k: set() for k in readers}
+
     def drain():
         # Not the sample at t = 0, which the node may publish before this peer is matched.
         for name, r in readers.items():
-            got[name] += [plain(s) for s in r.take(10000) if ns(s.header.stamp) > 0]
+            taken = [s for s in r.take(10000) if ns(s.header.stamp) > 0]
+            got[name] += [plain(s) for s in taken]
+            stamps[name].update(ns(s.header.stamp) for s in taken)
 
     # The node answers once it is up; a step asked during the fill runs after it.
     deadline = time.time() + args.ready_timeout
@@ -95,34 +100,50 @@ def main():
         r = step.call(timeout_s=600.0, steps=n).result
         if r.result != RESULT_OK:
             sys.exit(f"StepSimulation({n}): {r.result} {r.error_message}")
-        c = clock.settled(quiet_s=1.0, max_s=10.0)
-        out["clocks"].append(ns(c.clock) if c else None)
-        # The samples of the last step arrive with its reply or just after.
-        time.sleep(0.5)
-        drain()
+        # The last step's /clock and samples arrive with the reply or after it, later on a
+        # loaded machine: wait until every topic has the sample stamped at the settled clock.
+        deadline = time.time() + args.settle_timeout
+        while True:
+            c = clock.settled(quiet_s=1.0, max_s=10.0)
+            drain()
+            t = ns(c.clock) if c else None
+            if t is not None and all(t in stamps[name] for name in readers):
+                break
+            if time.time() > deadline:
+                sys.exit(f"StepSimulation({n}): no sample of every topic at /clock {t} ns "
+                         f"after {args.settle_timeout} s")
+            time.sleep(0.2)
+        out["clocks"].append(t)
 
     def set1(name, value):
-        r = params.call(timeout_s=10.0, parameters=[Parameter(name=name, value=pv(value))]).results[0]
+        r = params.call(timeout_s=60.0, parameters=[Parameter(name=name, value=pv(value))]).results[0]
         return {"successful": r.successful, "reason": r.reason}
 
     step_and_settle(args.steps_before)
     out["set_height"] = set1("insert.height_above_orifice_m", args.height)
     step_and_settle(args.steps_after)
     # The bed's state of the last step, as /diagnostics (once per wall second) says it.
+    # Paused, the node's /diagnostics (once per wall second) repeat one state: taken once two
+    # messages after the step's reply agree (a message in flight from before may not).
+    keys = ("particles in the silo", "contacts per particle", "kinetic energy (J)",
+            "steps since start")
     diagnostics.take(1000)
-    time.sleep(2.5)
-    last = diagnostics.take(1000)
-    if last:
-        out["diagnostics"] = {kv.key: kv.value for st in last[-1].status for kv in st.values
-                              if kv.key in ("particles in the silo", "contacts per particle",
-                                            "kinetic energy (J)", "steps since start")}
+    seen = []
+    deadline = time.time() + args.settle_timeout
+    while time.time() < deadline and not (len(seen) >= 2 and seen[-1] == seen[-2]):
+        for message in diagnostics.take(1000):
+            seen.append({kv.key: kv.value for st in message.status for kv in st.values
+                         if kv.key in keys})
+        time.sleep(0.2)
+    if seen:
+        out["diagnostics"] = seen[-1]
     if args.steps_after_reset > 0:
         r = reset.call(timeout_s=300.0, scope=0).result
         if r.result != RESULT_OK:
             sys.exit(f"ResetSimulation: {r.result} {r.error_message}")
         step_and_settle(args.steps_after_reset)
     out["set_recirculate"] = set1("discharge.recirculate", True)
-    value = get.call(timeout_s=10.0, names=["discharge.recirculate"]).values[0]
+    value = get.call(timeout_s=60.0, names=["discharge.recirculate"]).values[0]
     out["recirculate_after"] = value.bool_value
     out.update(got)
     with open(args.out, "w") as f:
