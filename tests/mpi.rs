@@ -633,6 +633,23 @@ fn simulate_small_silo(
     (out, text)
 }
 
+/// `dir`'s `timeseries.csv` is `csv` byte for byte and its `summary.json` is `summary` apart
+/// from its wall-clock fields.
+fn assert_writes_one_process(
+    dir: &std::path::Path,
+    csv: &str,
+    summary: &serde_json::Value,
+    ranks: usize,
+) {
+    let other = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
+    assert_eq!(other, csv, "{ranks} ranks: timeseries.csv");
+    assert_eq!(
+        &summary_without_wall_times(dir),
+        summary,
+        "{ranks} ranks: summary.json"
+    );
+}
+
 /// The small silo discharging for 0.2 s, the insert raised by `--set-at` at 0.06 s (it then
 /// rises at its bounded speed): one process, `-np 2` and `-np 3` write the same
 /// `timeseries.csv` (discharge counts, ring pressures, insert force and height) and the same
@@ -657,13 +674,7 @@ fn simulate_on_the_cylindrical_silo_with_a_live_insert_move_is_one_process_on_2_
     let summary = summary_without_wall_times(&one);
     for ranks in [2, 3] {
         let dir = run(Some(ranks));
-        let other = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
-        assert_eq!(other, csv, "{ranks} ranks: timeseries.csv");
-        assert_eq!(
-            summary_without_wall_times(&dir),
-            summary,
-            "{ranks} ranks: summary.json"
-        );
+        assert_writes_one_process(&dir, &csv, &summary, ranks);
     }
 }
 
@@ -682,13 +693,7 @@ fn simulate_of_a_draining_silo_cuts_the_slabs_again_and_is_one_process_on_2_and_
     let summary = summary_without_wall_times(&one);
     for ranks in [2, 3] {
         let (dir, text) = run(Some(ranks));
-        let other = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
-        assert_eq!(other, csv, "{ranks} ranks: timeseries.csv");
-        assert_eq!(
-            summary_without_wall_times(&dir),
-            summary,
-            "{ranks} ranks: summary.json"
-        );
+        assert_writes_one_process(&dir, &csv, &summary, ranks);
         let rebalances = count_before(&text, "rebalances");
         assert!(
             rebalances >= 2,
@@ -697,8 +702,41 @@ fn simulate_of_a_draining_silo_cuts_the_slabs_again_and_is_one_process_on_2_and_
     }
 }
 
+/// Recirculation over the ranks: the small silo with an outlet 0.2 m wide for 0.2 s, each
+/// discharged sphere put back above the fill (rank 0 picks the spots from the ranks'
+/// particles near the band and broadcasts them): one process's `timeseries.csv` and
+/// `summary.json` at 2 and 3 ranks, with spheres put back inside the compared run (more in
+/// and out of the silo than it started with).
 #[test]
-fn simulate_under_mpirun_refuses_the_planar_silo_recirculation_and_threads() {
+fn simulate_of_a_recirculating_silo_is_one_process_on_2_and_3_ranks() {
+    let base = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_simulate_recirculating");
+    let _ = std::fs::remove_dir_all(&base);
+    let recirculate = ["--set", "discharge.recirculate=true"];
+    let run = |ranks| simulate_small_silo(&base, ranks, "0.2", "0.2", &recirculate);
+    let (one, _) = run(None);
+    let csv = std::fs::read_to_string(one.join("timeseries.csv")).expect("timeseries.csv");
+    let summary = summary_without_wall_times(&one);
+    let count = |key: &str| summary[key].as_u64().unwrap_or_else(|| panic!("{key}"));
+    let accounted = count("particles_remaining")
+        + count("particles_in_transit")
+        + count("discharged_particles");
+    assert!(
+        accounted > count("initial_particles"),
+        "no sphere put back: {summary}"
+    );
+    for ranks in [2, 3] {
+        let (dir, text) = run(Some(ranks));
+        assert_writes_one_process(&dir, &csv, &summary, ranks);
+        let searches = count_before(&text, "reinsertion searches");
+        assert!(
+            searches >= 1,
+            "{ranks} ranks: no search over the ranks\n{text}"
+        );
+    }
+}
+
+#[test]
+fn simulate_under_mpirun_refuses_the_planar_silo_and_threads() {
     let refusal = |args: &[&str]| {
         let out = silo_dem(Some(2), args);
         let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -708,17 +746,6 @@ fn simulate_under_mpirun_refuses_the_planar_silo_recirculation_and_threads() {
     let stderr = refusal(&["simulate", "--duration", "0.01"]);
     assert!(
         stderr.contains("silo.geometry = planar is out of range {cylindrical} under mpirun"),
-        "{stderr}"
-    );
-    let stderr = refusal(&[
-        "simulate",
-        "--set",
-        "silo.geometry=cylindrical",
-        "--set",
-        "discharge.recirculate=true",
-    ]);
-    assert!(
-        stderr.contains("discharge.recirculate = true is out of range {false} under mpirun"),
         "{stderr}"
     );
     let stderr = refusal(&[

@@ -15,8 +15,8 @@ use std::time::Duration;
 use common::node_process::{domain, python, Node};
 
 /// A small cylindrical silo with its insert (2,000 spheres of twice the paper's diameters,
-/// the time step scaled with the collision time), as tests/mpi.rs runs it; no recirculation
-/// (the ranks refuse it), one thread (the ranks run one each), topics at 100 Hz of simulation
+/// the time step scaled with the collision time), as tests/mpi.rs runs it; recirculating
+/// (the node's default), one thread (the ranks run one each), topics at 100 Hz of simulation
 /// time, started paused.
 fn silo_args(fills: &Path) -> Vec<String> {
     let sets = [
@@ -28,7 +28,6 @@ fn silo_args(fills: &Path) -> Vec<String> {
         "particles.count=2000".into(),
         "fill.max_settle_time_s=0.4".into(),
         format!("fill.cache_dir={}", fills.display()),
-        "discharge.recirculate=false".into(),
         "solver.threads=1".into(),
         "publish_rate_hz=100".into(),
         "paused=true".into(),
@@ -172,8 +171,7 @@ fn recorded(path: &Path, topic: &str) -> usize {
 }
 
 #[test]
-fn a_node_over_1_and_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_refuses_live_recirculation(
-) {
+fn a_node_over_1_and_2_ranks_recirculating_publishes_bitwise_the_telemetry_of_one_process() {
     let (one, status, log) = driven_node(None, "one", &[]);
     assert!(status.success(), "one process: {status}\n{log}");
     let mut two = serde_json::Value::Null;
@@ -210,15 +208,19 @@ fn a_node_over_1_and_2_ranks_publishes_bitwise_the_telemetry_of_one_process_and_
     assert!(highest > heights[0] + 1e-3, "{heights:?}");
     assert_eq!(one["set_height"]["successful"], true, "{one}");
     assert_eq!(two["set_height"]["successful"], true, "{two}");
-    // One process recirculates on request; the ranks refuse it and keep the value.
-    let refusal = two["set_recirculate"]["reason"].as_str().unwrap();
-    assert_eq!(two["set_recirculate"]["successful"], false, "{two}");
-    assert!(
-        refusal.contains("discharge.recirculate = true is out of range {false} under mpirun"),
-        "{refusal}"
-    );
-    assert_eq!(two["recirculate_after"], false, "{two}");
-    assert_eq!(one["set_recirculate"]["successful"], true, "{one}");
+    // Spheres were put back before the diagnostics (taken before the reset, when the count
+    // was at its highest): more in the silo and out of it than it was filled with.
+    let in_silo: u64 = one["diagnostics"]["particles in the silo"]
+        .as_str()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{one}"));
+    let out = rates.iter().map(count).max().unwrap();
+    assert!(in_silo + out > 2000, "none put back: {in_silo} + {out}");
+    // The ranks take the live switch as one process does.
+    for (who, r) in [("one process", &one), ("2 ranks", &two)] {
+        assert_eq!(r["set_recirculate"]["successful"], true, "{who}: {r}");
+        assert_eq!(r["recirculate_after"], true, "{who}: {r}");
+    }
 }
 
 /// SIGINT on rank 0 while the silo runs (not paused): every rank leaves its loop, mpirun
@@ -247,10 +249,10 @@ fn sigint_on_rank_0_of_a_running_node_ends_every_rank_with_status_0_and_a_readab
     assert!(recorded(&mcap, "/clock") > 0, "{log}");
 }
 
-/// Before any work, alike on every rank: the planar silo, recirculation, a managed node and
-/// more than one thread per rank.
+/// Before any work, alike on every rank: the planar silo, a managed node and more than one
+/// thread per rank.
 #[test]
-fn a_node_under_mpirun_refuses_the_planar_silo_recirculation_lifecycle_and_threads() {
+fn a_node_under_mpirun_refuses_the_planar_silo_lifecycle_and_threads() {
     let refusal = |sets: &[&str]| {
         let mut args = Vec::new();
         for s in sets {
@@ -271,12 +273,6 @@ fn a_node_under_mpirun_refuses_the_planar_silo_recirculation_lifecycle_and_threa
     let stderr = refusal(&["discharge.recirculate=false"]);
     assert!(
         stderr.contains("silo.geometry = planar is out of range {cylindrical} under mpirun"),
-        "{stderr}"
-    );
-    // The node's default recirculates: refused unless told otherwise.
-    let stderr = refusal(&["silo.geometry=cylindrical"]);
-    assert!(
-        stderr.contains("discharge.recirculate = true is out of range {false} under mpirun"),
         "{stderr}"
     );
     let stderr = refusal(&[

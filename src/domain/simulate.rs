@@ -29,8 +29,7 @@ use crate::world::World;
 
 use super::{Domain, DomainError, Role};
 
-/// Refuses what the ranks do not run: the planar silo, recirculation, more than one thread
-/// per rank. Before any work, alike on every rank.
+/// Refuses what the ranks do not run: the planar silo, more than one thread per rank. Before any work, alike on every rank.
 pub fn check(config: &Config) -> Result<(), DomainError> {
     let refuse = |key: &str, value: String, range: &str| {
         Err(DomainError::OutOfRange {
@@ -44,13 +43,6 @@ pub fn check(config: &Config) -> Result<(), DomainError> {
             "silo.geometry",
             "planar".into(),
             "{cylindrical} under mpirun: the planar silo is not decomposed (run it as one process)",
-        );
-    }
-    if config.discharge.recirculate {
-        return refuse(
-            "discharge.recirculate",
-            "true".into(),
-            "{false} under mpirun: the free spots above the fill need the whole state (run it as one process)",
         );
     }
     if config.solver.threads != 1 {
@@ -80,6 +72,19 @@ pub struct Ranks {
     tally: WallTally,
     discharged: Vec<u64>,
     discharged_all: Vec<u64>,
+    /// The recirculation's scratch: (id, x, y, z) of the owned particles in the reinsertion
+    /// window, rank 0's gather of them, the window's particles rank 0 lent itself, and the
+    /// spots (x, y, z) broadcast.
+    window: Vec<f64>,
+    window_all: Vec<f64>,
+    lent: Vec<usize>,
+    spots: Vec<f64>,
+    positions: Vec<Vector3>,
+    /// The queue before the search (its first `placed` are the ones placed).
+    queue: Vec<usize>,
+    /// Searches for spots made over the ranks, and the particles sent to rank 0 for them.
+    reinsertion_rounds: u64,
+    window_particles: u64,
     counts: Vec<i32>,
     displs: Vec<i32>,
     /// Rank 0's line on the decomposition, after the run.
@@ -98,6 +103,14 @@ impl Ranks {
             tally: WallTally::default(),
             discharged: Vec::new(),
             discharged_all: Vec::new(),
+            window: Vec::new(),
+            window_all: Vec::new(),
+            lent: Vec::new(),
+            spots: Vec::new(),
+            positions: Vec::new(),
+            queue: Vec::new(),
+            reinsertion_rounds: 0,
+            window_particles: 0,
             counts: vec![0; size],
             displs: vec![0; size],
             report: None,
@@ -146,9 +159,10 @@ impl Ranks {
         self.active
     }
 
-    /// One discharge step of the decomposed silo, as [`Silo::step`] without recirculation:
-    /// the insert driven, this rank's part stepped, the wall tallies reduced to rank 0, the
-    /// discharged particles removed alike on every rank; collective.
+    /// One discharge step of the decomposed silo, as [`Silo::step`]: the insert driven, this
+    /// rank's part stepped, the wall tallies reduced to rank 0, the discharged particles
+    /// removed alike on every rank, and the waiting ones put back above the fill
+    /// ([`Ranks::reinsert`]); collective.
     pub(crate) fn step_silo(&mut self, silo: &mut Silo) -> Result<(), DomainError> {
         if self.rank == 0 {
             self.tally.save(&silo.world.walls);
@@ -169,7 +183,100 @@ impl Ranks {
             }
             self.active -= self.discharged_all.len() as u64;
         }
+        if !silo.waiting_for_reinsertion().is_empty() {
+            self.reinsert(silo);
+        }
         Ok(())
+    }
+
+    /// The waiting particles put back above the fill as one process puts them: rank 0 takes
+    /// every rank's particles of the reinsertion window (not the whole state: only those can
+    /// block a spot), searches as one process does, and broadcasts the spots and its
+    /// generator's state; every rank reinserts them, the owner of the new height owning each
+    /// (a discharged particle has no springs to carry), and rebuilds at the next step as
+    /// one process does. Collective; alike on every rank whether to call it (the queue is).
+    fn reinsert(&mut self, silo: &mut Silo) {
+        let (low, high) = silo.reinsertion_window();
+        self.queue.clear();
+        self.queue.extend_from_slice(silo.waiting_for_reinsertion());
+        let domain = self.domain.as_mut().expect("decomposed");
+        let p = &silo.world.particles;
+        self.window.clear();
+        for i in 0..p.len() {
+            let x = p.position[i];
+            if domain.role[i] == Role::Owned && (low..=high).contains(&x.z) {
+                self.window.extend_from_slice(&[i as f64, x.x, x.y, x.z]);
+            }
+        }
+        let root = domain.comm.process_at_rank(0);
+        let count = self.window.len() as i32;
+        // [placed, generator state], then the placed particles' spots.
+        let mut header = [0u64; 2];
+        if domain.rank != 0 {
+            root.gather_into(&count);
+            root.gather_varcount_into(&self.window[..]);
+        } else {
+            self.counts.resize(domain.size, 0);
+            self.displs.resize(domain.size, 0);
+            root.gather_into_root(&count, &mut self.counts[..]);
+            let total = offsets(&self.counts, &mut self.displs);
+            self.window_all.resize(total, 0.0);
+            self.reinsertion_rounds += 1;
+            self.window_particles += total as u64 / 4;
+            root.gather_varcount_into_root(
+                &self.window[..],
+                &mut PartitionMut::new(
+                    &mut self.window_all[..],
+                    &self.counts[..],
+                    &self.displs[..],
+                ),
+            );
+            let p = &mut silo.world.particles;
+            self.lent.clear();
+            for entry in self.window_all.chunks_exact(4) {
+                let i = entry[0] as usize;
+                if !p.is_active(i) {
+                    self.lent.push(i);
+                    p.flags[i] |= flags::ACTIVE;
+                }
+                p.position[i] = Vector3::new(entry[1], entry[2], entry[3]);
+            }
+            let (placed, rng_state) = silo.reinsert_waiting();
+            header = [placed as u64, rng_state];
+            let p = &mut silo.world.particles;
+            for &i in &self.lent {
+                p.flags[i] &= !flags::ACTIVE;
+            }
+            self.spots.clear();
+            for &i in &self.queue[..placed] {
+                let x = p.position[i];
+                self.spots.extend_from_slice(&[x.x, x.y, x.z]);
+            }
+        }
+        root.broadcast_into(&mut header[..]);
+        let placed = header[0] as usize;
+        if placed == 0 {
+            return;
+        }
+        self.spots.resize(3 * placed, 0.0);
+        root.broadcast_into(&mut self.spots[..]);
+        if domain.rank != 0 {
+            self.positions.clear();
+            let spots = self.spots.chunks_exact(3);
+            self.positions
+                .extend(spots.map(|x| Vector3::new(x[0], x[1], x[2])));
+            silo.reinsert_at(&self.positions, header[1]);
+        }
+        let p = &mut silo.world.particles;
+        for &i in &self.queue[..placed] {
+            if domain.slabs.owner(p.position[i].z) == domain.rank {
+                domain.role[i] = Role::Owned;
+            } else {
+                domain.role[i] = Role::Remote;
+                p.flags[i] &= !flags::ACTIVE;
+            }
+        }
+        self.active += placed as u64;
     }
 
     /// Rank 0 takes every rank's particles into its arrays, marked active; collective.
@@ -315,9 +422,18 @@ impl Partners for Ranks {
         let (rebalances, kept) = (stats.rebalances, stats.cuts_kept);
         let recutting = domain.max(stats.rebalance_seconds);
         if self.rank == 0 {
-            self.report = Some(format!(
+            let mut report = format!(
                 "over {size} MPI ranks: {crossings} boundary crossings, {lost} springs lost, {rebalances} rebalances ({kept} cuts kept, {recutting:.2} s), halo {halo:.0} bytes per step, {communicating:.2} s communicating (the slowest rank's, waiting included)"
-            ));
+            );
+            if self.reinsertion_rounds > 0 {
+                let (rounds, sent) = (self.reinsertion_rounds, self.window_particles);
+                let per_round = sent as f64 / rounds as f64;
+                report.push_str(&format!(
+                    ", {rounds} reinsertion searches ({per_round:.0} particles near the band sent to rank 0 per search, of {} active)",
+                    self.active
+                ));
+            }
+            self.report = Some(report);
         }
     }
 

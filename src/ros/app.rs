@@ -52,7 +52,7 @@ pub enum NodeRunError {
     SolverPanicked,
     #[error("--record/--record-bag need the `record` feature")]
     NoRecordFeature,
-    /// What the MPI ranks do not run (the planar silo, recirculation, threads, lifecycle).
+    /// What the MPI ranks do not run (the planar silo, threads, lifecycle).
     #[error("{0}")]
     Ranks(String),
 }

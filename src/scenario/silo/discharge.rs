@@ -9,6 +9,9 @@ use crate::math::{vec3, Real, Vector3};
 use crate::particles::flags;
 use crate::walls::WallSet;
 
+/// The velocity a recirculated particle starts with: falling gently onto the fill.
+const REINSERTION_VELOCITY: Vector3 = Vector3::new(0.0, 0.0, -0.1);
+
 /// Discharged particles so far.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct DischargeCount {
@@ -70,8 +73,9 @@ impl Silo {
     }
 
     /// Counts and removes the discharged particles `ids` (ascending, all below the removal
-    /// height), as [`Silo::collect_discharged`] does without recirculation: the MPI ranks
-    /// find them among their own and every rank applies the same list.
+    /// height), as [`Silo::collect_discharged`] does (queued for reinsertion when
+    /// recirculating): the MPI ranks find them among their own and every rank applies the
+    /// same list.
     #[cfg(feature = "mpi")]
     pub(crate) fn remove_discharged(&mut self, ids: impl Iterator<Item = usize>) {
         let Some(t0) = self.discharge_start else {
@@ -86,7 +90,47 @@ impl Silo {
                 self.discharge.mass,
             ));
             self.world.deactivate(i);
+            if self.config.discharge.recirculate {
+                self.pending_reinsertion.push(i);
+            }
         }
+    }
+
+    /// The particles waiting for a spot, in queue order (alike on every rank).
+    #[cfg(feature = "mpi")]
+    pub(crate) fn waiting_for_reinsertion(&self) -> &[usize] {
+        &self.pending_reinsertion
+    }
+
+    /// Heights outside which no active particle can touch a spot the search may pick this
+    /// step: a spot's z is within the band (at most 4 diameters above its floor), and a
+    /// particle blocks it from r_j + 1.1 r_i, under 1.1 diameters; a margin of 2 diameters
+    /// covers both and any rounding. The MPI ranks send rank 0 only these.
+    #[cfg(feature = "mpi")]
+    pub(crate) fn reinsertion_window(&self) -> (Real, Real) {
+        let diameter = self.config.max_diameter_m();
+        let low = self.band_floor();
+        (low - 2.0 * diameter, low + 6.0 * diameter)
+    }
+
+    /// Rank 0's search over the ranks: as one process, over rank 0's arrays holding every
+    /// active particle of [`Silo::reinsertion_window`]. Returns how many were placed (the
+    /// first of [`Silo::waiting_for_reinsertion`]) and the generator's state after.
+    #[cfg(feature = "mpi")]
+    pub(crate) fn reinsert_waiting(&mut self) -> (usize, u64) {
+        (self.reinsert_pending(), self.rng_state)
+    }
+
+    /// The other ranks: rank 0's spots for the first waiting particles, applied as
+    /// [`Silo::reinsert_waiting`] applied them, and its generator's state.
+    #[cfg(feature = "mpi")]
+    pub(crate) fn reinsert_at(&mut self, spots: &[Vector3], rng_state: u64) {
+        for (k, &position) in spots.iter().enumerate() {
+            let i = self.pending_reinsertion[k];
+            self.world.reinsert(i, position, REINSERTION_VELOCITY);
+        }
+        self.pending_reinsertion.drain(..spots.len());
+        self.rng_state = rng_state;
     }
 
     /// Puts waiting particles back in a band above the settled fill where there is room, in
@@ -94,19 +138,31 @@ impl Silo {
     /// for the next (never into an overlap). Stopping there bounds a step's search to one
     /// failed particle: trying every waiting one, every step, made a crowded band cost
     /// waiting × 8 × N distance checks per step and the run crawl.
-    fn reinsert_pending(&mut self) {
+    fn reinsert_pending(&mut self) -> usize {
         let mut waiting = std::mem::take(&mut self.pending_reinsertion);
         let mut placed = 0;
         for &i in &waiting {
             let Some(position) = self.reinsertion_site(i) else {
                 break;
             };
-            self.world
-                .reinsert(i, position, Vector3::new(0.0, 0.0, -0.1));
+            self.world.reinsert(i, position, REINSERTION_VELOCITY);
             placed += 1;
         }
         waiting.drain(..placed);
         self.pending_reinsertion = waiting;
+        placed
+    }
+
+    /// The floor of the reinsertion band (see [`Silo::reinsertion_site`]).
+    fn band_floor(&self) -> Real {
+        let diameter = self.config.max_diameter_m();
+        let mut low = self.fill_top + diameter;
+        if let Some((bottom, top)) = self.insert_extent() {
+            if top > low - diameter && bottom < low + 5.0 * diameter {
+                low = top + diameter;
+            }
+        }
+        low.min(self.layout.height - 2.0 * diameter)
     }
 
     /// Lowest and highest z of the insert while it is there.
@@ -132,16 +188,10 @@ impl Silo {
     /// would fill much of it: the band then starts one diameter above the insert's top instead,
     /// and the spheres fall onto the insert and slide off into the bed.
     fn reinsertion_site(&mut self, i: usize) -> Option<Vector3> {
+        let low = self.band_floor();
         let p = &self.world.particles;
         let radius = p.radius[i];
         let diameter = self.config.max_diameter_m();
-        let mut low = self.fill_top + diameter;
-        if let Some((bottom, top)) = self.insert_extent() {
-            if top > low - diameter && bottom < low + 5.0 * diameter {
-                low = top + diameter;
-            }
-        }
-        let low = low.min(self.layout.height - 2.0 * diameter);
         let high = (low + 4.0 * diameter).min(self.layout.height - radius);
         let half = 0.5 * self.layout.width - 1.5 * radius;
         let clearance = radius + 0.1 * radius;
