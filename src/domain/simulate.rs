@@ -29,7 +29,8 @@ use crate::world::World;
 
 use super::{Domain, DomainError, Role};
 
-/// Refuses what the ranks do not run: the planar silo, more than one thread per rank. Before any work, alike on every rank.
+/// Refuses what the ranks do not run: the planar silo, more than one thread per rank. Before
+/// any work, alike on every rank.
 pub fn check(config: &Config) -> Result<(), DomainError> {
     let refuse = |key: &str, value: String, range: &str| {
         Err(DomainError::OutOfRange {
