@@ -138,7 +138,7 @@ impl ContactSet {
     /// are like that (the particles other ranks own), and their gravity, zeroing and wall loop
     /// cost ~20 ns per particle-step, a third of a live particle's. Skipping them changes no
     /// bit once the newly idle ones are cleared.
-    fn mark_idle_blocks(&mut self, flags: &[u8]) {
+    pub(crate) fn mark_idle_blocks(&mut self, flags: &[u8]) {
         let block = self.block_size.max(1);
         std::mem::swap(&mut self.idle_blocks, &mut self.was_idle);
         // The last rebuild's blocks are these blocks only for the same particle count (the

@@ -248,7 +248,7 @@ fn the_cylinder_with_its_insert_is_bitwise_one_process_on_1_and_2_ranks() {
         "--case",
         "cylinder",
         "--cylinder-particles",
-        "20000",
+        "50000",
         "--steps",
         "400",
     ];
@@ -257,6 +257,12 @@ fn the_cylinder_with_its_insert_is_bitwise_one_process_on_1_and_2_ranks() {
         let text = stdout_of(Some(ranks), &args);
         assert_eq!(digest(&text), reference, "{ranks} ranks:\n{text}");
         assert_eq!(count_before(&text, "springs lost"), 0, "{text}");
+        // The other rank's blocks are skipped from the first step (the bench's 800 steps
+        // of a collapsing lattice have no rebuild to mark them): 50,000 spheres, so that
+        // the Z-order numbering puts whole blocks in one slab (4 of 13 idle at 2 ranks; at
+        // 20,000 none); one rank has none.
+        let idle = count_before(&text, "idle blocks at the start");
+        assert_eq!(idle > 0, ranks > 1, "{text}");
     }
 }
 

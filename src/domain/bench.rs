@@ -39,13 +39,17 @@ pub struct RankBench {
     pub cuts_kept: u64,
     /// The slowest rank's wall-clock seconds in the re-cuts (untimed steps included).
     pub rebalance_seconds: Real,
+    /// Force blocks without a particle of the rank, right after the decomposition, on each
+    /// rank (the pair stage skips them), and the blocks of the world.
+    pub idle_blocks_at_start: Vec<usize>,
+    pub blocks: usize,
 }
 
 impl std::fmt::Display for RankBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, compute seconds per rank {:.3?}, {} boundary crossings, {} springs lost, {} rebalances ({} cuts kept, {:.3} s)",
+            "{}\n    ranks: {}, owned {:?}, {} ghosts, halo {:.0} bytes per step, {:.1} % of the time communicating, compute seconds per rank {:.3?}, {} boundary crossings, {} springs lost, {} rebalances ({} cuts kept, {:.3} s), {} idle blocks at the start ({:?} of {} on each rank)",
             self.result,
             self.ranks,
             self.owned,
@@ -57,7 +61,10 @@ impl std::fmt::Display for RankBench {
             self.lost_springs,
             self.rebalances,
             self.cuts_kept,
-            self.rebalance_seconds
+            self.rebalance_seconds,
+            self.idle_blocks_at_start.iter().sum::<usize>(),
+            self.idle_blocks_at_start,
+            self.blocks
         )
     }
 }
@@ -72,6 +79,21 @@ pub fn run(
     steps: u64,
 ) -> Result<RankBench, DomainError> {
     let mut domain = Domain::new(domain_comm, &mut world)?;
+    let idle = world
+        .contacts
+        .idle_blocks
+        .iter()
+        .filter(|&&idle| idle)
+        .count();
+    let mut idle_blocks_at_start = vec![0usize; domain.size()];
+    idle_blocks_at_start[domain.rank()] = idle;
+    for entry in &mut idle_blocks_at_start {
+        *entry = domain.sum(*entry as f64) as usize;
+    }
+    let blocks = world
+        .particles
+        .len()
+        .div_ceil(world.contacts.block_size.max(1));
     for _ in 0..untimed {
         domain.step(&mut world)?;
     }
@@ -124,5 +146,7 @@ pub fn run(
         rebalances: domain.stats.rebalances,
         cuts_kept: domain.stats.cuts_kept,
         rebalance_seconds: domain.max(domain.stats.rebalance_seconds),
+        idle_blocks_at_start,
+        blocks,
     })
 }

@@ -147,7 +147,9 @@ impl Domain {
         domain.renew_ghosts(&mut world.particles);
         // Valid lists (a world built or loaded) are restricted, not rebuilt: the ranks then
         // rebuild at the steps one process does, and a loaded world's history is kept whole.
-        if !domain.restrict_lists(&world.particles, &mut world.contacts) {
+        if domain.restrict_lists(&world.particles, &mut world.contacts) {
+            world.mark_idle_blocks();
+        } else {
             world
                 .refresh_contacts()
                 .map_err(|source| DomainError::Step { rank, source })?;

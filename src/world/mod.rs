@@ -611,7 +611,22 @@ impl World {
             &mut self.pipeline.neighbor_scratch,
             self.step_count,
         )?;
-        // The pair stage skips idle blocks: leave theirs as a step would (inactive: zero).
+        self.clear_newly_idle_blocks();
+        Ok(())
+    }
+
+    /// Marks the force blocks without an active particle for lists not made by a rebuild
+    /// (restricted to a rank's particles): without it a decomposed world would step every
+    /// other rank's block until its first rebuild.
+    #[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+    pub(crate) fn mark_idle_blocks(&mut self) {
+        let n = self.particles.len();
+        self.contacts.mark_idle_blocks(&self.particles.flags[..n]);
+        self.clear_newly_idle_blocks();
+    }
+
+    /// The pair stage skips idle blocks: leaves theirs as a step would (inactive: zero).
+    fn clear_newly_idle_blocks(&mut self) {
         let block = self.contacts.block_size.max(1);
         let n = self.particles.len();
         for &b in &self.contacts.newly_idle {
@@ -622,7 +637,6 @@ impl World {
                 health.fill(0.0);
             }
         }
-        Ok(())
     }
 
     /// The most overlapping pair, if any pair overlaps.
