@@ -10,8 +10,8 @@
 #              rosidl-cmake, rosidl-generator-c-cpp, python3-rosidl, python3-ament-index)
 #   --security SROS2: the `security` feature's unit tests and tests/sros2.rs (needs libssl-dev
 #              and pkg-config to build, openssl to make the keystores)
-#   --mpi      the `mpi` feature's unit tests, tests/mpi.rs and tests/mpi_node.rs under mpirun (needs
-#              libopenmpi-dev and libclang-dev to build, openmpi-bin to run)
+#   --mpi      the `mpi` feature's unit tests, tests/mpi.rs, tests/mpi_node.rs and tests/mpi_shm.rs
+#              under mpirun (needs libopenmpi-dev and libclang-dev to build, openmpi-bin to run)
 # Everything from the first other argument on goes to cargo test, as before.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -62,6 +62,8 @@ if $mpi; then
     cargo test --release --no-fail-fast --features mpi --test mpi -- --test-threads 1 \
         2>&1 | tee -a "$log" || status=$?
     cargo test --release --no-fail-fast --features mpi --test mpi_node -- --test-threads 1 \
+        2>&1 | tee -a "$log" || status=$?
+    cargo test --release --no-fail-fast --features mpi --test mpi_shm -- --test-threads 1 \
         2>&1 | tee -a "$log" || status=$?
 fi
 # One closing line for the whole suite (cargo prints one per test binary, check.sh its own).
