@@ -1,6 +1,7 @@
 //! Bad flag values are refused before any work with the flag, the value and the allowed range:
-//! times (--duration, --vtk-every, --record-particles-every, --set-at) must be finite and > 0,
-//! --threads has the range of solver.threads, and more threads than cores are warned about.
+//! times (--duration, --vtk-every, --record-particles-every, --checkpoint-every, --set-at) must
+//! be finite and > 0, --threads has the range of solver.threads, more threads than cores are
+//! warned about, checkpoints need --out, and --resume a file that exists.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Output, Stdio};
@@ -39,7 +40,12 @@ fn refused(args: &[&str], must_contain: &[&str]) {
 
 #[test]
 fn times_must_be_finite_and_positive() {
-    for flag in ["--duration", "--vtk-every", "--record-particles-every"] {
+    for flag in [
+        "--duration",
+        "--vtk-every",
+        "--record-particles-every",
+        "--checkpoint-every",
+    ] {
         for value in ["-1", "0", "NaN", "inf", "-inf"] {
             refused(
                 &[flag, value],
@@ -58,6 +64,26 @@ fn times_must_be_finite_and_positive() {
             &[&format!("--set-at {entry}"), "allowed finite and > 0"],
         );
     }
+}
+
+#[test]
+fn checkpoints_need_out_and_resume_needs_a_file() {
+    let start = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_silo-dem"))
+        .args(["simulate", "--checkpoint-every", "0.1"])
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "accepted without --out");
+    assert!(start.elapsed() < Duration::from_secs(3), "not at once");
+    assert!(
+        stderr.contains("--checkpoint-every needs --out DIR"),
+        "{stderr}"
+    );
+    let missing = concat!(env!("CARGO_TARGET_TMPDIR"), "/flag_errors_no_such.ckpt");
+    let named = format!("--resume {missing}");
+    refused(&["--resume", missing], &[named.as_str(), "No such file"]);
 }
 
 #[test]

@@ -590,37 +590,21 @@ fn simulate_small_silo(
     duration: &str,
     extra: &[&str],
 ) -> (std::path::PathBuf, String) {
-    let fill_dir = format!("fill.cache_dir={}", base.join("fills").display());
-    let outlet = format!("silo.outlet_width_m={outlet}");
     let out = base.join(format!("{ranks:?}"));
-    let out_text = out.display().to_string();
-    let mut args = vec![
-        "simulate",
-        "--set",
-        "silo.geometry=cylindrical",
-        "--set",
-        "particles.size_scale=2",
-        "--set",
-        "time_step_s=1.4909e-5",
-        "--set",
-        "silo.width_m=0.3",
-        "--set",
-        &outlet,
-        "--set",
-        "particles.count=2000",
-        "--set",
-        "fill.max_settle_time_s=0.4",
-        "--set",
-        "measure.output_interval_s=0.02",
-        "--set",
-        &fill_dir,
-        "--threads",
-        "1",
-        "--duration",
-        duration,
-        "--out",
-        &out_text,
-    ];
+    simulate_small_silo_into(base, out, ranks, outlet, duration, extra)
+}
+
+/// As [`simulate_small_silo`], into `out`.
+fn simulate_small_silo_into(
+    base: &std::path::Path,
+    out: std::path::PathBuf,
+    ranks: Option<usize>,
+    outlet: &str,
+    duration: &str,
+    extra: &[&str],
+) -> (std::path::PathBuf, String) {
+    let owned = common::small_silo::simulate_args(&base.join("fills"), outlet, duration, &out);
+    let mut args: Vec<&str> = owned.iter().map(String::as_str).collect();
     args.extend_from_slice(extra);
     let text = stdout_of(ranks, &args);
     // Rank 0 alone prints, and says it ran over ranks (a build without MPI under mpirun
@@ -731,6 +715,47 @@ fn simulate_of_a_recirculating_silo_is_one_process_on_2_and_3_ranks() {
         assert!(
             searches >= 1,
             "{ranks} ranks: no search over the ranks\n{text}"
+        );
+    }
+}
+
+/// Checkpoints of `simulate` over ranks (issue #21): the small silo discharging for 0.1 s
+/// with checkpoints every 0.05 s; `-np 2` writes the files one process writes, byte for byte;
+/// its 0.05 s checkpoint resumed at `-np 3` and at one process writes, at 0.1 s, the file of
+/// the uninterrupted one-process run, and the same time-series rows after 0.05 s.
+#[test]
+fn simulate_checkpoints_at_2_ranks_are_one_process_files_and_resume_at_3_ranks_and_one_process() {
+    use common::small_silo::{assert_same_bytes, checkpoints, time_series_after};
+    let base = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpi_simulate_checkpoints");
+    let _ = std::fs::remove_dir_all(&base);
+    let every = ["--checkpoint-every", "0.05"];
+    let (one, _) = simulate_small_silo(&base, None, "0.2", "0.1", &every);
+    let written = checkpoints(&one);
+    assert_eq!(written.len(), 2, "{written:?}");
+    let (two, _) = simulate_small_silo(&base, Some(2), "0.2", "0.1", &every);
+    let at_2 = checkpoints(&two);
+    assert_eq!(
+        at_2.iter().map(|c| c.0).collect::<Vec<_>>(),
+        written.iter().map(|c| c.0).collect::<Vec<_>>()
+    );
+    for ((_, a), (_, b)) in written.iter().zip(&at_2) {
+        assert_same_bytes(a, b);
+    }
+    let half = at_2[0].1.display().to_string();
+    let (end_step, end) = &written[1];
+    let resume = ["--resume", half.as_str(), every[0], every[1]];
+    for ranks in [Some(3), None] {
+        // The same configuration (its fill.cache_dir too: the file holds it).
+        let out = base.join(format!("resumed-{ranks:?}"));
+        let (dir, _) = simulate_small_silo_into(&base, out, ranks, "0.2", "0.1", &resume);
+        let again = checkpoints(&dir);
+        assert_eq!(again.len(), 1, "{ranks:?} ranks: {again:?}");
+        assert_eq!(again[0].0, *end_step, "{ranks:?} ranks");
+        assert_same_bytes(end, &again[0].1);
+        assert_eq!(
+            time_series_after(&dir, 0.0),
+            time_series_after(&one, 0.05),
+            "{ranks:?} ranks: timeseries.csv"
         );
     }
 }

@@ -1,13 +1,14 @@
 //! `silo-dem simulate`: fill, discharge and measure, with recording and `--set-at` changes.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 
 use silo_dem::config::Config;
 use silo_dem::config::ParameterValue;
 use silo_dem::flag_values::positive_seconds;
-use silo_dem::simulate::{simulate_among, Alone, Partners, SimulateOptions};
+use silo_dem::simulate::{simulate_among, simulate_resumed, Alone, Partners, Run, SimulateOptions};
+use silo_dem::snapshot::Telemetry;
 
 use super::{recording, ConfigArgs, RecordArgs};
 
@@ -18,9 +19,9 @@ pub struct SimulateArgs {
     /// Simulated discharge time (s); default: until empty (at most 30 s).
     #[arg(long, allow_hyphen_values = true, value_parser = positive_seconds)]
     pub duration: Option<f64>,
-    /// Output directory.
-    #[arg(long, default_value = "out/simulate")]
-    pub out: PathBuf,
+    /// Output directory [default: out/simulate].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Worker threads (0 = all cores); overrides solver.threads.
     #[arg(long, allow_hyphen_values = true)]
     pub threads: Option<i64>,
@@ -36,15 +37,40 @@ pub struct SimulateArgs {
     pub shm_service: String,
     #[command(flatten)]
     pub record: RecordArgs,
+    /// Write the silo's state to DIR/checkpoint-step-N.ckpt every this many simulated seconds
+    /// of discharge (needs --out DIR); --resume continues from one, at any rank count.
+    #[arg(long = "checkpoint-every", alias = "checkpoint-every-s", value_name = "S",
+          allow_hyphen_values = true, value_parser = positive_seconds)]
+    pub checkpoint_every: Option<f64>,
+    /// Continue the discharge saved in this checkpoint (of --checkpoint-every, written with
+    /// this configuration) to the run's end instead of filling; outputs from its time on.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
 }
 
+/// The output directory when --out is not given.
+const DEFAULT_OUT: &str = "out/simulate";
+
 pub fn run(args: SimulateArgs) -> Result<()> {
+    if args.checkpoint_every.is_some() && args.out.is_none() {
+        bail!("--checkpoint-every needs --out DIR: the directory the checkpoints are written to");
+    }
     #[cfg(feature = "mpi")]
     if silo_dem::domain::launched_by_mpirun() {
         return ranks::run(args);
     }
     let config = resolve(&args.config, args.threads)?;
-    simulate_as(args, config, &mut Alone::default())
+    let resumed = resume(args.resume.as_deref(), &config)?;
+    simulate_as(args, config, resumed, &mut Alone::default())
+}
+
+/// The checkpoint of `--resume`, loaded and checked against `config` (before any work).
+fn resume(path: Option<&Path>, config: &Config) -> Result<Option<Run>> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let run = Run::resume(config, path).with_context(|| format!("--resume {}", path.display()))?;
+    Ok(Some(run))
 }
 
 /// The configuration with the presets applied and `--threads` as `solver.threads`.
@@ -61,7 +87,12 @@ fn resolve(config: &ConfigArgs, threads: Option<i64>) -> Result<Config> {
 
 /// The run with `partners` (the other MPI ranks, or none): only the writer (rank 0) records
 /// and prints.
-fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P) -> Result<()> {
+fn simulate_as<P: Partners>(
+    args: SimulateArgs,
+    config: Config,
+    resumed: Option<Run>,
+    partners: &mut P,
+) -> Result<()> {
     let SimulateArgs {
         duration,
         out,
@@ -69,8 +100,10 @@ fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P
         shm,
         shm_service,
         record,
+        checkpoint_every,
         ..
     } = args;
+    let out = out.unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     let writer = partners.writes_outputs();
     let options = SimulateOptions {
         duration,
@@ -78,6 +111,7 @@ fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P
         vtk_every,
         progress: true,
         shm_service: shm.then_some(shm_service),
+        checkpoint_every,
     };
     let mut schedule = config.live_schedule(&record.set_at)?.into_iter().peekable();
     // Before the recorders: a bad --out must not leave an empty recording behind.
@@ -93,34 +127,33 @@ fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P
         tap.parameters(0.0, &config);
     }
     let events = tap.clone();
-    let summary = simulate_among(
-        &config,
-        &options,
-        partners,
-        |telemetry, run| {
-            if let Some(tap) = tap.as_mut() {
-                tap.telemetry(telemetry, run);
-            }
-        },
-        |run| {
-            // Every rank reads the same schedule and the same discharge time: the change
-            // acts at the same step on all of them.
-            while let Some((time, changes)) =
-                schedule.next_if(|(time, _)| run.silo.discharge_time() >= *time)
-            {
-                match run.set_live_parameters(&changes) {
-                    Ok(()) => {
-                        log::info!("t = {time} s: set {changes:?}");
-                        if let Some(tap) = &events {
-                            tap.parameter_change(run.silo.world.time, &changes);
-                        }
+    let on_telemetry = |telemetry: &Telemetry, run: &Run| {
+        if let Some(tap) = tap.as_mut() {
+            tap.telemetry(telemetry, run);
+        }
+    };
+    let before_step = |run: &mut Run| {
+        // Every rank reads the same schedule and the same discharge time: the change
+        // acts at the same step on all of them.
+        while let Some((time, changes)) =
+            schedule.next_if(|(time, _)| run.silo.discharge_time() >= *time)
+        {
+            match run.set_live_parameters(&changes) {
+                Ok(()) => {
+                    log::info!("t = {time} s: set {changes:?}");
+                    if let Some(tap) = &events {
+                        tap.parameter_change(run.silo.world.time, &changes);
                     }
-                    Err(e) => log::warn!("--set-at {time}: {e}"),
                 }
+                Err(e) => log::warn!("--set-at {time}: {e}"),
             }
-            !stop.load(std::sync::atomic::Ordering::Relaxed)
-        },
-    )?;
+        }
+        !stop.load(std::sync::atomic::Ordering::Relaxed)
+    };
+    let summary = match resumed {
+        Some(run) => simulate_resumed(run, &config, &options, partners, on_telemetry, before_step),
+        None => simulate_among(&config, &options, partners, on_telemetry, before_step),
+    }?;
     if !writer {
         // Every rank exits with the code of an interrupted run (mpirun reports the first).
         super::exit_if_interrupted();
@@ -140,6 +173,9 @@ fn simulate_as<P: Partners>(args: SimulateArgs, config: Config, partners: &mut P
         summary.real_time_factor,
         summary.preset
     );
+    if let Some(time) = summary.resumed_at_s {
+        println!("resumed at t = {time:.3} s of discharge: the time series and fields cover the time after it");
+    }
     println!("outputs in {}", out.display());
     super::exit_if_interrupted();
     Ok(())
@@ -171,8 +207,10 @@ mod ranks {
             config.solver.threads = 1;
         }
         check(&config)?;
+        // Every rank reads the checkpoint and refuses a bad one alike, before any work.
+        let resumed = super::resume(args.resume.as_deref(), &config)?;
         let mut ranks = Ranks::new(universe.world());
-        match super::simulate_as(args, config, &mut ranks) {
+        match super::simulate_as(args, config, resumed, &mut ranks) {
             Ok(()) => {
                 if let Some(line) = ranks.report() {
                     println!("{line}");

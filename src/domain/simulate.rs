@@ -144,10 +144,16 @@ impl Ranks {
             Some(domain) => domain.comm,
             None => self.comm.take().expect("a communicator"),
         };
+        let (valid, rebuilds) = (world.contacts.valid, world.contacts.rebuilds);
         let domain = Domain::new(comm, world)?;
-        // The one-process run rebuilds at its first discharge step (the plug went): so do
-        // the ranks, from their restricted lists.
-        world.contacts.valid = false;
+        if !valid {
+            // The one-process run rebuilds at its first discharge step (the plug went): so
+            // do the ranks, and the rebuild of the decomposition is not one of its rebuilds
+            // (the count is in a checkpoint). A resumed world's valid lists were restricted:
+            // the ranks rebuild when one process does.
+            world.contacts.valid = false;
+            world.contacts.rebuilds = rebuilds;
+        }
         self.active = domain.sum(domain.owned() as f64) as u64;
         self.tally.prepare(&world.walls);
         self.gathered = false;
@@ -409,6 +415,20 @@ impl Partners for Ranks {
 
     fn after_outputs(&mut self, run: &mut Run) {
         self.release(&mut run.silo.world.particles);
+    }
+
+    fn save_checkpoint(
+        &mut self,
+        run: &mut Run,
+        path: &std::path::Path,
+    ) -> Result<(), SimulateError> {
+        let Some(mut whole) = self.domain().gather_world(&run.silo.world) else {
+            return Ok(());
+        };
+        whole.swap_with(&mut run.silo.world);
+        let saved = run.save_checkpoint(path);
+        whole.swap_with(&mut run.silo.world);
+        saved
     }
 
     fn finish(&mut self, run: &mut Run) {

@@ -86,6 +86,39 @@ pub fn simulate_among<P: Partners>(
     config: &Config,
     options: &SimulateOptions,
     partners: &mut P,
+    on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
+    before_step: impl FnMut(&mut Run) -> bool + Send,
+) -> Result<Summary, SimulateError> {
+    simulate_from(None, config, options, partners, on_telemetry, before_step)
+}
+
+/// As [`simulate_among`], continuing `run` ([`Run::resume`]: a checkpoint loaded and checked
+/// against `config`) instead of filling: the discharge goes on from the checkpoint's time to
+/// the same end (`duration`, or empty), every output written from that time on.
+pub fn simulate_resumed<P: Partners>(
+    run: Run,
+    config: &Config,
+    options: &SimulateOptions,
+    partners: &mut P,
+    on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
+    before_step: impl FnMut(&mut Run) -> bool + Send,
+) -> Result<Summary, SimulateError> {
+    simulate_from(
+        Some(run),
+        config,
+        options,
+        partners,
+        on_telemetry,
+        before_step,
+    )
+}
+
+/// The fill (or the `resumed` run), the discharge and the outputs.
+fn simulate_from<P: Partners>(
+    resumed: Option<Run>,
+    config: &Config,
+    options: &SimulateOptions,
+    partners: &mut P,
     mut on_telemetry: impl FnMut(&Telemetry, &Run) + Send,
     mut before_step: impl FnMut(&mut Run) -> bool + Send,
 ) -> Result<Summary, SimulateError> {
@@ -95,14 +128,28 @@ pub fn simulate_among<P: Partners>(
         crate::output_path::check_dir(dir)?;
     }
     let mut progress = Progress::new(options.progress && writer);
-    let cache = partners.fill_cache(config);
-    let mut run = Run::start_showing_with_cache(config, &mut progress, cache)?;
-    log::info!(
-        "filled {} particles in {:.1} s (fill top {:.3} m); discharging",
-        run.silo.initial_count,
-        run.fill_wall_seconds,
-        run.silo.fill_top
-    );
+    let mut run = match resumed {
+        Some(run) => {
+            log::info!(
+                "resumed {} particles at t = {:.3} s of discharge (step {})",
+                run.silo.world.particles.active_count(),
+                run.silo.discharge_time(),
+                run.silo.world.step_count
+            );
+            run
+        }
+        None => {
+            let cache = partners.fill_cache(config);
+            let run = Run::start_showing_with_cache(config, &mut progress, cache)?;
+            log::info!(
+                "filled {} particles in {:.1} s (fill top {:.3} m); discharging",
+                run.silo.initial_count,
+                run.fill_wall_seconds,
+                run.silo.fill_top
+            );
+            run
+        }
+    };
     let limit = options.duration.unwrap_or(30.0);
     let vtk_interval = options
         .vtk_every
@@ -110,6 +157,13 @@ pub fn simulate_among<P: Partners>(
     if let (Some(dir), Some(_)) = (out_dir, vtk_interval) {
         std::fs::create_dir_all(dir.join("vtk")).map_err(output_error(dir))?;
     }
+    // Every rank knows the checkpoint steps and the path (the gather is collective); the
+    // writer alone writes.
+    let checkpoints = options.out_dir.as_ref().zip(
+        options
+            .checkpoint_every
+            .map(|s| ((s / config.time_step_s).round() as u64).max(1)),
+    );
     // A run stopped as unstable leaves its last state beside its other outputs (the
     // writer's only: the other ranks' would race for the same file).
     run.silo.world.settings.failure_checkpoint_dir = match out_dir {
@@ -125,7 +179,11 @@ pub fn simulate_among<P: Partners>(
             || shm_every.is_some_and(|every| step.is_multiple_of(every))
     };
     let clogged = partners.enter(|partners| -> Result<bool, SimulateError> {
-        let mut vtk_count = 0;
+        // A resumed run numbers its VTK files on from those written before the checkpoint.
+        let mut vtk_count = vtk_interval.map_or(0, |every| {
+            let now = run.silo.world.step_count;
+            now / every - (now - run.discharge_steps()) / every
+        });
         // Created here, on the thread that runs the loop: the publisher is not `Send`.
         let mut particle_stream = writer.then(|| ShmStream::open(config, options, &run));
         while run.silo.discharge_time() < limit {
@@ -167,7 +225,7 @@ pub fn simulate_among<P: Partners>(
                 }
             }
             if let (Some(dir), Some(every)) = (out_dir, vtk_interval) {
-                if run.silo.world.step_count % every == 0 {
+                if run.silo.world.step_count.is_multiple_of(every) {
                     run.write_vtk(
                         &dir.join("vtk")
                             .join(format!("particles_{vtk_count:05}.vtk")),
@@ -176,6 +234,12 @@ pub fn simulate_among<P: Partners>(
                 }
             }
             partners.after_outputs(&mut run);
+            if let Some((dir, every)) = checkpoints {
+                if run.discharge_steps().is_multiple_of(every) {
+                    let name = format!("checkpoint-step-{}.ckpt", run.silo.world.step_count);
+                    partners.save_checkpoint(&mut run, &dir.join(name))?;
+                }
+            }
         }
         Ok(false)
     })?;

@@ -53,6 +53,9 @@ pub struct SimulateOptions {
     /// Publish the particle state on this iceoryx2 service every `shm.publish_every_steps`
     /// steps of the discharge (when `shm.enabled`); `None`: no shared memory.
     pub shm_service: Option<String>,
+    /// Write the silo's checkpoint to `out_dir`/`checkpoint-step-N.ckpt` every this many
+    /// simulated seconds of discharge (rounded to whole steps, at least one).
+    pub checkpoint_every: Option<Real>,
 }
 
 impl Default for SimulateOptions {
@@ -63,6 +66,7 @@ impl Default for SimulateOptions {
             vtk_every: None,
             progress: true,
             shm_service: None,
+            checkpoint_every: None,
         }
     }
 }
@@ -129,6 +133,11 @@ pub struct Summary {
     pub real_time_factor: Real,
     /// The `preset` the run used (its contact values are in `config`).
     pub preset: crate::config::Preset,
+    /// A run resumed from a checkpoint: the discharge time it resumed at (its time series,
+    /// figures, velocity field and pressure means cover the time after it; the counts and the
+    /// rate, read from the discharge history in the checkpoint, the whole discharge).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resumed_at_s: Option<Real>,
     pub threads: usize,
     pub stage_seconds: Vec<(String, Real)>,
     /// Cylindrical silo only: the particle size scale factor (`particles.size_scale`, every
@@ -163,6 +172,10 @@ pub struct Run {
     solver_seconds: Real,
     pub fill_wall_seconds: Real,
     last_discharge_time: Real,
+    /// The world's step count when the plug was removed.
+    discharge_start_step: u64,
+    /// Resumed from a checkpoint at this discharge time.
+    resumed_at: Option<Real>,
 }
 
 /// The settling changes once two windows have been compared (the fill's progress).
@@ -245,10 +258,68 @@ impl Run {
             solver_seconds: 0.0,
             fill_wall_seconds,
             last_discharge_time: 0.0,
+            discharge_start_step: 0,
+            resumed_at: None,
         };
+        run.discharge_start_step = run.silo.world.step_count;
         run.capture_frame("t = 0 s (plug removed)".to_string());
         run.frame_fractions.remove(0);
         Ok(run)
+    }
+
+    /// A discharge continued from the checkpoint `path` ([`Silo::resume`] checks it against
+    /// `config`): the output intervals fall on the steps of the run that wrote it, the walls'
+    /// sums since its last output go on from the file; the time series and the fields start
+    /// over from the checkpoint's time.
+    pub fn resume(config: &Config, path: &Path) -> Result<Self, SiloError> {
+        let silo = Silo::resume(path, config)?;
+        let interval_steps =
+            ((config.measure.output_interval_s / config.time_step_s).round() as u64).max(1);
+        // The time is a sum of whole steps: rounding recovers their count.
+        let done = (silo.discharge_time() / silo.world.settings.time_step).round() as u64;
+        let velocity = VelocityField::new(&silo);
+        let last_discharge_time = match silo.discharge.history.last() {
+            Some(h) if silo.discharge.particles > 0 => h.0,
+            _ => 0.0,
+        };
+        let time = silo.discharge_time();
+        let mut run = Self {
+            velocity_all: velocity.clone(),
+            velocity,
+            rows: Vec::new(),
+            frames: Vec::new(),
+            interval_steps,
+            steps_since_output: done % interval_steps,
+            bin_sums: (Vec::new(), Vec::new(), Vec::new(), 0),
+            sector_rows: Vec::new(),
+            frame_fractions: vec![0.2, 0.4, 0.6, 0.8],
+            particle_steps: 0,
+            solver_seconds: 0.0,
+            fill_wall_seconds: 0.0,
+            last_discharge_time,
+            discharge_start_step: silo.world.step_count.saturating_sub(done),
+            resumed_at: Some(time),
+            silo,
+        };
+        let fraction = run.discharged_fraction();
+        run.frame_fractions.retain(|&f| f > fraction);
+        run.capture_frame(format!("t = {time:.2} s (resumed)"));
+        Ok(run)
+    }
+
+    /// Discharge steps taken so far (those before a checkpoint included).
+    pub fn discharge_steps(&self) -> u64 {
+        self.silo.world.step_count - self.discharge_start_step
+    }
+
+    /// Writes the silo's checkpoint to `path` (write, then rename), without this run's
+    /// failure directory: the file is the silo's state, whatever the run's `--out`.
+    pub fn save_checkpoint(&mut self, path: &Path) -> Result<(), SimulateError> {
+        let settings = &mut self.silo.world.settings;
+        let failure_dir = settings.failure_checkpoint_dir.take();
+        let saved = self.silo.save(path);
+        self.silo.world.settings.failure_checkpoint_dir = failure_dir;
+        Ok(saved.map_err(SiloError::from)?)
     }
 
     fn capture_frame(&mut self, label: String) {
@@ -558,6 +629,7 @@ impl Run {
                 0.0
             },
             preset: silo.config.preset,
+            resumed_at_s: self.resumed_at,
             threads: silo.world.threads(),
             stage_seconds: silo
                 .world
@@ -751,5 +823,5 @@ impl Run {
 }
 
 pub use crate::progress::Progress;
-pub use discharge_loop::{simulate, simulate_among, simulate_with};
+pub use discharge_loop::{simulate, simulate_among, simulate_resumed, simulate_with};
 pub use partners::{Alone, Partners};

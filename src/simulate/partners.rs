@@ -2,6 +2,8 @@
 //! (`domain::simulate`); the discharge loop ([`super::simulate_among`]) asks them at fixed
 //! points of every step.
 
+use std::path::Path;
+
 use crate::config::Config;
 use crate::scenario::silo::FillCache;
 use crate::snapshot::Telemetry;
@@ -46,6 +48,12 @@ pub trait Partners {
 
     /// After the step's outputs.
     fn after_outputs(&mut self, _run: &mut Run) {}
+
+    /// Writes the silo's checkpoint to `path`, as one process has it (the MPI ranks gather
+    /// it to rank 0, which writes); after [`Partners::after_outputs`].
+    fn save_checkpoint(&mut self, run: &mut Run, path: &Path) -> Result<(), SimulateError> {
+        run.save_checkpoint(path)
+    }
 
     /// After the discharge, before the summary (which reads the particles).
     fn finish(&mut self, _run: &mut Run) {}

@@ -153,6 +153,7 @@ fn run_case(
         vtk_every: None,
         progress: false,
         shm_service: None,
+        checkpoint_every: None,
     };
     log::info!("case {who} ({}/{total}): discharging", index + 1);
     let summary = simulate(&run_config, &sim_options, |telemetry, run| {

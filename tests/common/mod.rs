@@ -9,6 +9,7 @@ pub mod janssen_fit;
 pub mod node_process;
 pub mod python;
 pub mod scratch;
+pub mod small_silo;
 #[cfg(any(feature = "ros", feature = "record"))]
 pub mod synthetic;
 pub mod synthetic_cases;

@@ -38,7 +38,33 @@ pub enum SiloError {
     Step(#[from] StepError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    #[error("checkpoint {path} was written with {key} = {in_file}, this run has {key} = {in_run}: resume it with the configuration it was written with")]
+    ResumeMismatch {
+        path: String,
+        key: String,
+        in_file: String,
+        in_run: String,
+    },
+    #[error("checkpoint {path} holds a fill whose discharge has not started (a fill cache): run without a checkpoint to discharge it")]
+    NotDischarging { path: String },
 }
+
+/// Keys a resumed run may set otherwise than the run that wrote the checkpoint: they choose
+/// how the run is computed, shown or published, not the silo's state (the fill's settling
+/// keys acted before the checkpoint). Live keys may differ too: they apply as a live change.
+const RUN_SETTINGS: &[&str] = &[
+    "solver.threads",
+    "fill.",
+    "measure.",
+    "discharge.rate_window_s",
+    "insert.max_translation_speed_m_per_s",
+    "insert.max_angle_rate_deg_per_s",
+    "publish_rate_hz",
+    "real_time_factor",
+    "lock_parameters",
+    "lifecycle",
+    "shm.",
+];
 
 /// The silo scenario: a world plus the silo's walls, insert and discharge bookkeeping.
 #[derive(Debug, Serialize, Deserialize)]
@@ -153,22 +179,71 @@ impl Silo {
         std::fs::rename(&partial, path).map_err(io)
     }
 
+    /// Loads a checkpoint to continue its discharge with `config`: refuses a file whose silo
+    /// `config` does not describe (the first key that differs, other than the live ones and
+    /// [`RUN_SETTINGS`]) or whose discharge has not started. Live keys that differ become the
+    /// insert's new target, as a live change at the checkpoint's time.
+    pub fn resume(path: &std::path::Path, config: &Config) -> Result<Self, SiloError> {
+        let mut silo = Self::read(path)?;
+        let shown = path.display().to_string();
+        if silo.discharge_start.is_none() {
+            return Err(SiloError::NotDischarging { path: shown });
+        }
+        let run = config.parameters();
+        for (key, written) in silo.config.parameters() {
+            let free = RUN_SETTINGS
+                .iter()
+                .any(|s| key == *s || (s.ends_with('.') && key.starts_with(s)));
+            if free || Config::parameter_info(&key).is_some_and(|info| info.live) {
+                continue;
+            }
+            let wanted = run.iter().find(|(k, _)| *k == key).map(|(_, v)| v);
+            if wanted != Some(&written) {
+                return Err(SiloError::ResumeMismatch {
+                    path: shown,
+                    in_file: written.to_string(),
+                    in_run: wanted.map_or("nothing".to_string(), |v| v.to_string()),
+                    key,
+                });
+            }
+        }
+        let written = (
+            InsertShape::from_config(&silo.config),
+            silo.config.insert.enabled,
+        );
+        silo.adopt_run_settings(config);
+        let shape = InsertShape::from_config(config);
+        if (shape, config.insert.enabled) != written {
+            silo.set_insert_target(shape, config.insert.enabled);
+        }
+        Ok(silo)
+    }
+
     /// Loads a saved silo; the live settings of `config` (recirculation, threads, output) apply.
     pub fn load(path: &std::path::Path, config: &Config) -> Result<Self, CheckpointError> {
+        let mut silo = Self::read(path)?;
+        silo.adopt_run_settings(config);
+        Ok(silo)
+    }
+
+    /// The silo saved in `path`, as written (its configuration too).
+    fn read(path: &std::path::Path) -> Result<Self, CheckpointError> {
         let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        let mut silo: Silo = bincode::deserialize(&bytes).map_err(|e| CheckpointError::Format {
+        bincode::deserialize(&bytes).map_err(|e| CheckpointError::Format {
             path: path.display().to_string(),
             message: e.to_string(),
-        })?;
-        silo.world.set_threads(config.solver.threads as usize);
+        })
+    }
+
+    fn adopt_run_settings(&mut self, config: &Config) {
+        self.world.set_threads(config.solver.threads as usize);
         // The fill key leaves out what does not shape the fill: take those from this run's
         // configuration, not from the run that cached the fill.
-        silo.insert_kinematics.max_translation_speed = config.insert.max_translation_speed_m_per_s;
-        silo.insert_kinematics.max_angle_rate_deg = config.insert.max_angle_rate_deg_per_s;
-        silo.config = config.clone();
-        Ok(silo)
+        self.insert_kinematics.max_translation_speed = config.insert.max_translation_speed_m_per_s;
+        self.insert_kinematics.max_angle_rate_deg = config.insert.max_angle_rate_deg_per_s;
+        self.config = config.clone();
     }
 }
