@@ -2,9 +2,11 @@
 //! the ranks. An independent Cyclone DDS peer (tests/python/mpi_node_peer.py) drives a
 //! paused node through the co-simulation services (StepSimulation, a live insert move,
 //! StepSimulation again) and writes what it received; the node over 1 and 2 ranks must
-//! publish bitwise what one process publishes. SIGINT on rank 0 ends every rank with status 0
-//! and leaves a readable recording; what the ranks do not run is refused, at start-up and
-//! live.
+//! publish bitwise what one process publishes. A managed node (`--lifecycle`) walked as a
+//! lifecycle manager walks it (configure, activate, deactivate, cleanup, configure again with
+//! a changed insert, shutdown) does too, in every phase. SIGINT on rank 0 ends every rank with
+//! status 0 and leaves a readable recording; what the ranks do not run is refused, at
+//! start-up and live.
 
 mod common;
 
@@ -249,10 +251,158 @@ fn sigint_on_rank_0_of_a_running_node_ends_every_rank_with_status_0_and_a_readab
     assert!(recorded(&mcap, "/clock") > 0, "{log}");
 }
 
-/// Before any work, alike on every rank: the planar silo, a managed node and more than one
-/// thread per rank.
+/// Runs the peer's lifecycle walk against the managed node on `domain`; what it wrote.
+fn walk(domain: u16, out: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/mpi_node_peer.py");
+    let run = Command::new(python())
+        .arg(&script)
+        .args(["--lifecycle", "--domain", &domain.to_string(), "--out"])
+        .arg(out)
+        .args(["--steps-before", "4000", "--height", "0.08"])
+        .args(["--steps-after", "4000"])
+        .output()
+        .expect("run the peer");
+    assert!(
+        run.status.success(),
+        "peer: {}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+/// A managed node (one process or `ranks`) walked by the peer to its shutdown; what the peer
+/// received, the exit status and the node's log.
+fn walked_managed_node(
+    ranks: Option<usize>,
+    name: &str,
+) -> (serde_json::Value, std::process::ExitStatus, String) {
+    let dir = scratch(name);
+    let domain = domain(if ranks.is_some() { 5 } else { 4 });
+    let mut args = silo_args(&fills());
+    args.push("--lifecycle".into());
+    let mut node = Node::spawn_command(node_command(ranks, domain, &args));
+    let received = walk(domain, &dir.join("peer.json"));
+    // The shutdown transition ends every rank by itself.
+    let status = node
+        .try_wait_exit(Duration::from_secs(60))
+        .unwrap_or_else(|| {
+            panic!(
+                "{ranks:?} ranks: no exit after the shutdown transition\n{}",
+                node.drain_log()
+            )
+        });
+    (received, status, node.drain_log())
+}
+
 #[test]
-fn a_node_under_mpirun_refuses_the_planar_silo_lifecycle_and_threads() {
+fn a_managed_node_over_1_and_2_ranks_walks_the_lifecycle_as_one_process() {
+    use lifecycle::*;
+    let (one, status, log) = walked_managed_node(None, "managed-one");
+    assert!(status.success(), "one process: {status}\n{log}");
+    let states: Vec<u64> = one["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    let walked = [
+        UNCONFIGURED,
+        INACTIVE,
+        ACTIVE,
+        INACTIVE,
+        ACTIVE,
+        INACTIVE,
+        UNCONFIGURED,
+        INACTIVE,
+        ACTIVE,
+    ];
+    assert_eq!(states, walked, "{one}");
+    assert_eq!(one["set_height"]["successful"], true, "{one}");
+    for ranks in [1, 2] {
+        let (received, status, log) =
+            walked_managed_node(Some(ranks), &format!("managed-np{ranks}"));
+        assert!(status.success(), "{ranks} ranks: {status}\n{log}");
+        for key in ["states", "answers", "set_height"] {
+            assert_eq!(
+                received[key], one[key],
+                "{ranks} ranks vs one process: {key}"
+            );
+        }
+        for phase in 0..3 {
+            for key in [
+                "clocks",
+                "wall_pressure",
+                "discharge_rate",
+                "insert",
+                "diagnostics",
+            ] {
+                assert_eq!(
+                    received["phases"][phase][key], one["phases"][phase][key],
+                    "{ranks} ranks vs one process: phase {phase}, {key}"
+                );
+            }
+        }
+    }
+    let answers = one["answers"].as_array().unwrap();
+    assert!(answers.iter().all(|a| a == true), "{answers:?}");
+    // What was compared: a second phase that resumed where the deactivation stopped, and a
+    // third, after cleanup, that is a new silo (t from 0) with the insert set while
+    // unconfigured (a run where nothing changes would compare equal too).
+    let phases = one["phases"].as_array().unwrap();
+    let clock = |p: usize| phases[p]["clocks"][0].as_u64().unwrap();
+    assert!(clock(1).abs_diff(2 * clock(0)) <= 1, "{phases:?}");
+    assert_eq!(clock(2), clock(0), "{phases:?}");
+    let height = |p: usize| {
+        phases[p]["insert"][0]["height_above_orifice_m"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!((height(0) - 0.06).abs() < 1e-6, "{}", height(0));
+    assert!((height(2) - 0.08).abs() < 1e-6, "{}", height(2));
+    // Filled with the insert higher: not the first silo again.
+    assert_ne!(phases[2]["diagnostics"], phases[0]["diagnostics"]);
+    let discharged = |r: &serde_json::Value| r["cumulative_particles"].as_u64().unwrap();
+    let rates = phases[1]["discharge_rate"].as_array().unwrap();
+    assert!(rates.iter().map(discharged).max().unwrap() > 0, "{rates:?}");
+    assert_eq!(phases.len(), 3);
+    for (p, phase) in phases.iter().enumerate() {
+        let samples = phase["wall_pressure"].as_array().unwrap().len();
+        assert!(samples >= 4, "phase {p}: {samples} samples");
+        assert!(phase["diagnostics"].is_object(), "phase {p}: {phase}");
+    }
+}
+
+/// SIGINT on rank 0 of a managed node that was never configured (no solver to stop): the
+/// followers, waiting for a configure, are told the end, and mpirun exits 0.
+#[test]
+fn sigint_on_rank_0_of_an_unconfigured_managed_node_ends_every_rank_with_status_0() {
+    let mut args = silo_args(&fills());
+    args.push("--lifecycle".into());
+    let mut node = Node::spawn_command(node_command(Some(2), domain(6), &args));
+    let pid = sigint_target(&mut node, Some(2));
+    node.wait_for_line("come up unconfigured", Duration::from_secs(60), |l| {
+        l.contains("managed node, unconfigured")
+    });
+    sigint(pid);
+    let status = node
+        .try_wait_exit(Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("no exit after SIGINT\n{}", node.drain_log()));
+    let log = node.drain_log();
+    assert!(status.success(), "{status}\n{log}");
+    assert!(!log.contains("discharging"), "filled unconfigured: {log}");
+}
+
+/// lifecycle_msgs/msg/State ids.
+mod lifecycle {
+    pub const UNCONFIGURED: u64 = 1;
+    pub const INACTIVE: u64 = 2;
+    pub const ACTIVE: u64 = 3;
+}
+
+/// Before any work, alike on every rank: the planar silo and more than one thread per rank.
+#[test]
+fn a_node_under_mpirun_refuses_the_planar_silo_and_threads() {
     let refusal = |sets: &[&str]| {
         let mut args = Vec::new();
         for s in sets {
@@ -273,15 +423,6 @@ fn a_node_under_mpirun_refuses_the_planar_silo_lifecycle_and_threads() {
     let stderr = refusal(&["discharge.recirculate=false"]);
     assert!(
         stderr.contains("silo.geometry = planar is out of range {cylindrical} under mpirun"),
-        "{stderr}"
-    );
-    let stderr = refusal(&[
-        "silo.geometry=cylindrical",
-        "discharge.recirculate=false",
-        "lifecycle=true",
-    ]);
-    assert!(
-        stderr.contains("lifecycle = true is out of range {false} under mpirun"),
         "{stderr}"
     );
     let stderr = refusal(&[

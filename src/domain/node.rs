@@ -14,12 +14,22 @@
 //! followers wait in the broadcast, testing it with a sleep between tests once it has been
 //! pending for a while (an idle follower does not spin a core).
 //!
+//! # A managed node
+//! Its solvers come and go with the transitions, so the followers wait over the node's life,
+//! not one solver's: a configure order carries the configuration rank 0 fills with
+//! (serialized with bincode, reals by their bits: parameters may have been set while
+//! unconfigured), and every rank fills and decomposes it; the solver's stop (cleanup) drops
+//! the silo on every rank, and they wait for the next configure; a shutdown order, sent by
+//! rank 0 once its last solver has stopped, ends them. One sequence of orders runs over the
+//! node's life ([`ORDERS`]), across its solvers.
+//!
 //! # What is gathered when
 //! The wall tallies are reduced to rank 0 every step (as `simulate` does); the particles are
 //! gathered to rank 0 only after the steps whose outputs read them: the telemetry instants
 //! (particles in the silo, kinetic energy and touching pairs for `/diagnostics`) and the
 //! `shm.publish_every_steps` frames.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use log::info;
@@ -27,7 +37,7 @@ use log::info;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
-use crate::config::{Config, ParameterValue};
+use crate::config::{Config, ContactConfig, ParameterValue, PresetBase};
 use crate::ros::solver::{Among, Order, SiloRanks, Solver, SolverError};
 use crate::scenario::silo::{FillCache, Silo};
 use crate::simulate::Partners;
@@ -38,6 +48,7 @@ use super::simulate::{check, Ranks};
 pub const AMONG: Among = Among {
     ranks: rank_zero,
     check: refusal,
+    shutdown: shutdown_ranks,
 };
 
 fn rank_zero() -> Box<dyn SiloRanks> {
@@ -48,6 +59,10 @@ fn refusal(config: &Config) -> Result<(), String> {
     check(config).map_err(|e| e.to_string())
 }
 
+fn shutdown_ranks() {
+    NodeRanks::new(SimpleCommunicator::world()).tell(&Order::Shutdown);
+}
+
 /// Words of an order.
 const ORDER: usize = 4;
 
@@ -56,6 +71,13 @@ const GATHER: u64 = 2;
 const SET: u64 = 3;
 const RESET: u64 = 4;
 const STOP: u64 = 5;
+const CONFIGURE: u64 = 6;
+const SHUTDOWN: u64 = 7;
+
+/// Orders this process told (rank 0) or received (followers) so far: the sequence number of
+/// the next. Process-wide because a managed node's solvers, each with its own [`NodeRanks`]
+/// on its own thread, follow one another over one communicator.
+static ORDERS: AtomicU64 = AtomicU64::new(0);
 
 /// How long a follower spins on a pending order before it sleeps between tests: longer than
 /// rank 0's work between two steps' orders (a telemetry sample), so that a running silo
@@ -67,8 +89,8 @@ const NAP: Duration = Duration::from_millis(1);
 pub struct NodeRanks {
     ranks: Ranks,
     rank: usize,
-    /// Orders told (rank 0) or received (followers).
-    sequence: u64,
+    /// Orders told by this solver's ranks (rank 0), for the log.
+    told: u64,
     payload: Vec<u8>,
     /// Rank 0: wall seconds in the orders' broadcasts (waiting for the followers included).
     order_seconds: f64,
@@ -80,7 +102,7 @@ impl NodeRanks {
         NodeRanks {
             ranks: Ranks::new(comm),
             rank,
-            sequence: 0,
+            told: 0,
             payload: Vec::new(),
             order_seconds: 0.0,
         }
@@ -136,12 +158,18 @@ impl SiloRanks for NodeRanks {
             }
             Order::Reset => words[0] = RESET,
             Order::Stop => words[0] = STOP,
+            Order::Configure(config) => {
+                words[0] = CONFIGURE;
+                encode_config(config, &mut self.payload);
+                words[2] = self.payload.len() as u64;
+            }
+            Order::Shutdown => words[0] = SHUTDOWN,
         }
-        words[3] = self.sequence;
-        self.sequence += 1;
+        words[3] = ORDERS.fetch_add(1, Ordering::Relaxed);
+        self.told += 1;
         let clock = Instant::now();
         self.broadcast_order(&mut words);
-        if words[0] == SET {
+        if matches!(words[0], SET | CONFIGURE) {
             let root = self.ranks.communicator().process_at_rank(0);
             root.broadcast_into(&mut self.payload[..]);
         }
@@ -150,8 +178,8 @@ impl SiloRanks for NodeRanks {
             info!(
                 "over {} MPI ranks: {} orders, {:.1} µs each on rank 0 (waiting for the followers included)",
                 self.ranks.communicator().size(),
-                self.sequence,
-                1e6 * self.order_seconds / self.sequence as f64
+                self.told,
+                1e6 * self.order_seconds / self.told as f64
             );
         }
     }
@@ -161,26 +189,35 @@ impl SiloRanks for NodeRanks {
         self.broadcast_order(&mut words);
         let rank = self.rank;
         let out_of_step = |what: String| SolverError::Ranks(format!("rank {rank}: {what}"));
-        if words[3] != self.sequence {
+        let expected = ORDERS.load(Ordering::Relaxed);
+        if words[3] != expected {
             return Err(out_of_step(format!(
-                "order {} received, {} expected: out of step with rank 0",
-                words[3], self.sequence
+                "order {} received, {expected} expected: out of step with rank 0",
+                words[3]
             )));
         }
-        self.sequence += 1;
+        ORDERS.store(expected + 1, Ordering::Relaxed);
+        let payload = |payload: &mut Vec<u8>| {
+            payload.resize(words[2] as usize, 0);
+            let root = self.ranks.communicator().process_at_rank(0);
+            root.broadcast_into(&mut payload[..]);
+        };
         Ok(match words[0] {
             STEP => Order::Step {
                 gather: words[1] != 0,
             },
             GATHER => Order::Gather,
             SET => {
-                self.payload.resize(words[2] as usize, 0);
-                let root = self.ranks.communicator().process_at_rank(0);
-                root.broadcast_into(&mut self.payload[..]);
+                payload(&mut self.payload);
                 Order::Set(decode(&self.payload).map_err(out_of_step)?)
             }
             RESET => Order::Reset,
             STOP => Order::Stop,
+            CONFIGURE => {
+                payload(&mut self.payload);
+                Order::Configure(Box::new(decode_config(&self.payload).map_err(out_of_step)?))
+            }
+            SHUTDOWN => Order::Shutdown,
             kind => return Err(out_of_step(format!("unknown order kind {kind}"))),
         })
     }
@@ -208,11 +245,54 @@ impl SiloRanks for NodeRanks {
 }
 
 /// Ranks ≥ 1 of `silo-dem node`: fills the silo of `config` with rank 0, then does what
-/// rank 0 orders until it says stop. Collective with rank 0's solver.
+/// rank 0 orders until it says stop. A managed node (`config.lifecycle`) fills nothing at
+/// start: each configure order brings the configuration of a silo, followed until its stop,
+/// until the shutdown order. Collective with rank 0's solvers.
 pub fn follow(config: Config) -> Result<(), SolverError> {
-    let ranks = NodeRanks::new(SimpleCommunicator::world());
-    let mut solver = Solver::start_among(config, ranks)?;
-    solver.follow()
+    let world = SimpleCommunicator::world;
+    if !config.lifecycle {
+        let mut solver = Solver::start_among(config, NodeRanks::new(world()))?;
+        return solver.follow();
+    }
+    let mut unconfigured = NodeRanks::new(world());
+    loop {
+        match unconfigured.next_order()? {
+            // A new partner per silo, as rank 0 has one per solver thread.
+            Order::Configure(config) => {
+                Solver::start_among(*config, NodeRanks::new(world()))?.follow()?;
+            }
+            Order::Shutdown => return Ok(()),
+            order => {
+                return Err(SolverError::Ranks(format!(
+                    "rank {}: a {} order while unconfigured: out of step with rank 0",
+                    unconfigured.rank,
+                    order.kind()
+                )))
+            }
+        }
+    }
+}
+
+/// A configure order's payload: the configuration, and what a softened one fills with (not
+/// a key, so not in the configuration's own serialization); bincode, reals by their bits.
+fn encode_config(config: &Config, out: &mut Vec<u8>) {
+    out.clear();
+    let base = config
+        .preset_base
+        .as_ref()
+        .map(|b| (&b.contact, b.time_step_s));
+    bincode::serialize_into(out, &(config, base)).expect("a configuration serializes");
+}
+
+/// [`encode_config`]'s configuration back.
+fn decode_config(bytes: &[u8]) -> Result<Config, String> {
+    let (mut config, base): (Config, Option<(ContactConfig, f64)>) =
+        bincode::deserialize(bytes).map_err(|e| format!("a configure payload: {e}"))?;
+    config.preset_base = base.map(|(contact, time_step_s)| PresetBase {
+        contact,
+        time_step_s,
+    });
+    Ok(config)
 }
 
 const BOOL: u8 = 0;
@@ -319,5 +399,24 @@ mod tests {
         };
         assert_eq!(d.to_bits(), (0.1f64 + 0.2).to_bits());
         assert!(decode(&bytes[..bytes.len() - 3]).is_err());
+    }
+
+    #[test]
+    fn a_configure_payload_reads_back_bitwise_with_its_preset_base() {
+        let mut config = Config::paper();
+        config.insert.height_above_orifice_m = 0.1 + 0.2;
+        config.lifecycle = true;
+        config.preset = crate::config::Preset::Live;
+        let config = config.with_preset_applied().unwrap();
+        assert!(config.preset_base.is_some());
+        let mut bytes = Vec::new();
+        encode_config(&config, &mut bytes);
+        let back = decode_config(&bytes).unwrap();
+        assert_eq!(back, config);
+        assert_eq!(
+            back.insert.height_above_orifice_m.to_bits(),
+            (0.1f64 + 0.2).to_bits()
+        );
+        assert!(decode_config(&bytes[..bytes.len() - 1]).is_err());
     }
 }

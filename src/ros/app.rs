@@ -52,7 +52,7 @@ pub enum NodeRunError {
     SolverPanicked,
     #[error("--record/--record-bag need the `record` feature")]
     NoRecordFeature,
-    /// What the MPI ranks do not run (the planar silo, threads, lifecycle).
+    /// What the MPI ranks do not run (the planar silo, threads).
     #[error("{0}")]
     Ranks(String),
 }
@@ -292,11 +292,6 @@ fn for_ranks(mut config: Config, among: &Among) -> Result<Config, NodeRunError> 
         config.solver.threads = 1;
     }
     (among.check)(&config).map_err(NodeRunError::Ranks)?;
-    if config.lifecycle {
-        return Err(NodeRunError::Ranks(
-            "lifecycle = true is out of range {false} under mpirun: the ranks fill and step from the start (run a managed node as one process)".into(),
-        ));
-    }
     Ok(config)
 }
 
@@ -414,9 +409,12 @@ pub fn run_node_among(
                 None
             }
         }
-        (None, Some(m)) => m
-            .finish(Duration::from_secs(10))
-            .map(|end| end.map_err(|_| NodeRunError::SolverPanicked)),
+        (None, Some(m)) => match m.finish(Duration::from_secs(10)) {
+            Some(end) => Some(end.map_err(|_| NodeRunError::SolverPanicked)),
+            // Unconfigured (never configured, or cleaned up): no solver to stop.
+            None if m.idle() => Some(Ok(Ok(SolverReport::default()))),
+            None => None,
+        },
         (None, None) => None,
     };
     let published = node.status().published();
@@ -427,7 +425,14 @@ pub fn run_node_among(
         "node {fqn} stopped: {published} telemetry samples published, {dropped_telemetry} dropped"
     );
     let report = match solver_result {
-        Some(joined) => joined??,
+        Some(joined) => {
+            let report = joined??;
+            if let (Some(among), Some(_)) = (&among, &managed) {
+                // The followers of a managed node wait for a configure until told the end.
+                (among.shutdown)();
+            }
+            report
+        }
         // The other ranks wait for a stop that a stuck solver does not send.
         None if among.is_some() => {
             recorded?;

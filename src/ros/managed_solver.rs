@@ -61,6 +61,11 @@ impl ManagedSolver {
         matches!(self.lock().ended, Some(Err(_)) | Some(Ok(Err(_))))
     }
 
+    /// No solver thread is running (none was started, or it has ended).
+    pub fn idle(&self) -> bool {
+        self.lock().running.is_none()
+    }
+
     /// Waits up to `timeout` for a running solver to end (the caller has sent `Stop`) and
     /// returns how the last one ended; `None` if none ran, or it is still running (filling).
     pub fn finish(&self, timeout: Duration) -> Option<SolverEnd> {
@@ -97,6 +102,6 @@ impl SolverHost for ManagedSolver {
     }
 
     fn stopped(&mut self) -> bool {
-        self.lock().running.is_none()
+        self.idle()
     }
 }

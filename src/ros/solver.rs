@@ -27,7 +27,8 @@
 //! Under `mpirun` (feature `mpi`) the solver of rank 0 steps the silo with the other ranks
 //! ([`SiloRanks`], `domain::node`): before anything changes the silo it tells every rank the
 //! same [`Order`], and the followers (ranks ≥ 1, [`Solver::follow`]) run the same methods on
-//! their part. One process steps with [`OneProcess`], which tells nobody.
+//! their part. A managed node's solver first tells them the configuration it fills with
+//! ([`Order::Configure`]). One process steps with [`OneProcess`], which tells nobody.
 
 use std::time::{Duration, Instant};
 
@@ -64,7 +65,28 @@ pub enum Order {
     /// Accepted parameter changes, applied before the next step.
     Set(Vec<(String, ParameterValue)>),
     Reset,
+    /// The end of this solver (a managed node's cleanup, or the node's end).
     Stop,
+    /// A managed node's configure: the configuration rank 0 fills with (parameters may have
+    /// been set while unconfigured), for every rank to fill and decompose alike.
+    Configure(Box<Config>),
+    /// The end of a managed node, after its last solver stopped.
+    Shutdown,
+}
+
+impl Order {
+    /// Its kind, for a message (a configure order's configuration is long).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Order::Step { .. } => "step",
+            Order::Gather => "gather",
+            Order::Set(_) => "set",
+            Order::Reset => "reset",
+            Order::Stop => "stop",
+            Order::Configure(_) => "configure",
+            Order::Shutdown => "shutdown",
+        }
+    }
 }
 
 /// Who steps the silo with this solver: nobody ([`OneProcess`]) or the other MPI ranks
@@ -143,6 +165,8 @@ pub struct Among {
     pub ranks: fn() -> Box<dyn SiloRanks>,
     /// What the ranks refuse of a configuration, at start-up and in a live change.
     pub check: crate::ros::node::ConfigCheck,
+    /// Rank 0 of a managed node, once its last solver has stopped: every rank ends.
+    pub shutdown: fn(),
 }
 
 impl SiloRanks for Box<dyn SiloRanks> {
@@ -302,6 +326,12 @@ impl<R: SiloRanks> Solver<R> {
                 Order::Set(changes) => self.set_parameters(&changes),
                 Order::Reset => self.reset()?,
                 Order::Stop => return Ok(()),
+                order @ (Order::Configure(_) | Order::Shutdown) => {
+                    return Err(SolverError::Ranks(format!(
+                        "a {} order while a silo runs: out of step with rank 0",
+                        order.kind()
+                    )))
+                }
             }
         }
     }
@@ -688,8 +718,13 @@ fn run_solver(
     rx: &CommandReceiver,
 ) -> Result<SolverReport, SolverError> {
     if let Some(among) = options.among {
+        let mut ranks = (among.ranks)();
+        if config.lifecycle {
+            // A managed node's followers wait, unconfigured, for what to fill.
+            ranks.tell(&Order::Configure(Box::new(config.clone())));
+        }
         // One thread per rank: no worker pool to enter.
-        let mut solver = Solver::start_among(config, (among.ranks)())?;
+        let mut solver = Solver::start_among(config, ranks)?;
         let mut shm = create_shm(&solver.config, &options, &solver.silo);
         let result = solver.run(tx, rx, &mut shm);
         if result.is_ok() {

@@ -12,6 +12,16 @@ insert moves to the live height from the start fill's); then set discharge.recir
 true (the answer and the value after it are written, whatever they are). Every
 wall_pressure, discharge_rate and insert sample and the /clock after each step call go to
 FILE.json, reals as Python writes them (repr: they read back bitwise).
+
+    python mpi_node_peer.py --lifecycle --domain D --out FILE.json [--steps-before N]
+        [--height H] [--steps-after M] [--steps-after-reset K]
+
+A managed node (`--lifecycle`), as a lifecycle manager drives it: configure, activate,
+StepSimulation N, deactivate, activate, StepSimulation N, deactivate, cleanup, set
+insert.height_above_orifice_m = H while unconfigured, configure, activate, StepSimulation M,
+shutdown. FILE.json holds the lifecycle state get_state reports after each transition, the
+change_state answers, and per phase (the stepping between two deactivations) the samples,
+the /clock after each step call and the /diagnostics of its last state.
 """
 
 import argparse
@@ -27,6 +37,7 @@ from ros_peer_test import (  # noqa: E402  (the shared mirrors and plumbing)
     RESULT_OK,
 )
 from qos_diag_peer_test import BEST_EFFORT, DiagnosticArray  # noqa: E402
+from lifecycle_peer_test import ChangeState, GetState, Transition  # noqa: E402
 
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
@@ -59,6 +70,7 @@ def main():
     ap.add_argument("--steps-after-reset", type=int, default=0)
     ap.add_argument("--ready-timeout", type=float, default=240.0)
     ap.add_argument("--settle-timeout", type=float, default=120.0)
+    ap.add_argument("--lifecycle", action="store_true")
     args = ap.parse_args()
     node = args.node
     dp = DomainParticipant(args.domain)
@@ -85,6 +97,8 @@ def main():
             got[name] += [plain(s) for s in taken]
             stamps[name].update(ns(s.header.stamp) for s in taken)
 
+    if args.lifecycle:
+        state = Client(dp, node, "get_state", GetState)
     # The node answers once it is up; a step asked during the fill runs after it.
     deadline = time.time() + args.ready_timeout
     while True:
@@ -119,24 +133,36 @@ def main():
         r = params.call(timeout_s=60.0, parameters=[Parameter(name=name, value=pv(value))]).results[0]
         return {"successful": r.successful, "reason": r.reason}
 
+    def bed_state():
+        """The bed's state of the last step, as /diagnostics (once per wall second) says it.
+        Paused, the node's /diagnostics repeat one state: taken once two messages after the
+        step's reply agree (a message in flight from before may not)."""
+        keys = ("particles in the silo", "contacts per particle", "kinetic energy (J)",
+                "steps since start")
+        diagnostics.take(1000)
+        seen = []
+        deadline = time.time() + args.settle_timeout
+        while time.time() < deadline and not (len(seen) >= 2 and seen[-1] == seen[-2]):
+            for message in diagnostics.take(1000):
+                seen.append({kv.key: kv.value for st in message.status for kv in st.values
+                             if kv.key in keys})
+            time.sleep(0.2)
+        return seen[-1] if seen else None
+
+    if args.lifecycle:
+        walk_lifecycle(args, Client(dp, node, "change_state", ChangeState), state, set1,
+                       step_and_settle, bed_state, got, stamps, out)
+        with open(args.out, "w") as f:
+            json.dump(out, f, indent=1)
+        print(f"states {out['states']}, clocks {[p['clocks'] for p in out['phases']]}")
+        return
+
     step_and_settle(args.steps_before)
     out["set_height"] = set1("insert.height_above_orifice_m", args.height)
     step_and_settle(args.steps_after)
-    # The bed's state of the last step, as /diagnostics (once per wall second) says it.
-    # Paused, the node's /diagnostics (once per wall second) repeat one state: taken once two
-    # messages after the step's reply agree (a message in flight from before may not).
-    keys = ("particles in the silo", "contacts per particle", "kinetic energy (J)",
-            "steps since start")
-    diagnostics.take(1000)
-    seen = []
-    deadline = time.time() + args.settle_timeout
-    while time.time() < deadline and not (len(seen) >= 2 and seen[-1] == seen[-2]):
-        for message in diagnostics.take(1000):
-            seen.append({kv.key: kv.value for st in message.status for kv in st.values
-                         if kv.key in keys})
-        time.sleep(0.2)
+    seen = bed_state()
     if seen:
-        out["diagnostics"] = seen[-1]
+        out["diagnostics"] = seen
     if args.steps_after_reset > 0:
         r = reset.call(timeout_s=300.0, scope=0).result
         if r.result != RESULT_OK:
@@ -149,6 +175,56 @@ def main():
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
     print(f"{sum(len(v) for v in got.values())} samples, clocks {out['clocks']}")
+
+
+# lifecycle_msgs/msg/Transition ids.
+CONFIGURE, CLEANUP, ACTIVATE, DEACTIVATE, ACTIVE_SHUTDOWN = 1, 2, 3, 4, 7
+
+
+def walk_lifecycle(args, change_state, get_state, set1, step_and_settle, bed_state, got,
+                   stamps, out):
+    """The managed node's walk (see the module's docstring); what it saw goes into `out`."""
+    out["states"] = [get_state.call(timeout_s=10.0, **{k: 0 for k in EMPTY}).current_state.id]
+    out["answers"] = []
+    out["phases"] = []
+
+    def change(transition, timeout_s=30.0):
+        ok = change_state.call(timeout_s=timeout_s, transition=Transition(id=transition, label="")).success
+        out["answers"].append(ok)
+        out["states"].append(get_state.call(timeout_s=10.0, **{k: 0 for k in EMPTY}).current_state.id)
+        if not ok:
+            sys.exit(f"change_state {transition} refused; states so far {out['states']}")
+
+    def phase(*steps):
+        """Step calls while active, then what they published (from this phase only: after a
+        configure the stamps start again at t = 0)."""
+        for k in got:
+            got[k].clear()
+            stamps[k].clear()
+        out["clocks"] = []
+        for n in steps:
+            step_and_settle(n)
+        out["phases"].append({"clocks": out.pop("clocks"), "diagnostics": bed_state(),
+                              **{k: list(v) for k, v in got.items()}})
+
+    # The fill (cached after the first run) answers configure.
+    change(CONFIGURE, timeout_s=args.ready_timeout)
+    change(ACTIVATE)
+    phase(args.steps_before)
+    # Paused while inactive, the followers waiting; stepping resumes where it stopped.
+    change(DEACTIVATE)
+    change(ACTIVATE)
+    phase(args.steps_before)
+    change(DEACTIVATE)
+    change(CLEANUP)
+    # Unconfigured: the next configure fills with it, on every rank.
+    out["set_height"] = set1("insert.height_above_orifice_m", args.height)
+    change(CONFIGURE, timeout_s=args.ready_timeout)
+    change(ACTIVATE)
+    phase(args.steps_after)
+    # The node ends by itself after its answer (the test checks the exit).
+    out["answers"].append(change_state.call(
+        timeout_s=30.0, transition=Transition(id=ACTIVE_SHUTDOWN, label="")).success)
 
 
 if __name__ == "__main__":
