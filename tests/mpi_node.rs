@@ -107,23 +107,17 @@ fn sigint(pid: u32) {
     assert!(status.success(), "kill -INT {pid}");
 }
 
-/// Runs the peer against the node on `domain`; what it wrote.
-fn drive(domain: u16, out: &Path) -> serde_json::Value {
+/// Runs the peer against the node on `domain`: `steps` before and after the insert is set to
+/// 0.08 m, and `extra` arguments; what it wrote.
+fn run_peer(domain: u16, out: &Path, steps: [u64; 2], extra: &[&str]) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/mpi_node_peer.py");
     let run = Command::new(python())
         .arg(&script)
         .args(["--domain", &domain.to_string(), "--out"])
         .arg(out)
-        .args([
-            "--steps-before",
-            "6000",
-            "--height",
-            "0.08",
-            "--steps-after",
-            "6000",
-            "--steps-after-reset",
-            "3000",
-        ])
+        .args(["--steps-before", &steps[0].to_string(), "--height", "0.08"])
+        .args(["--steps-after", &steps[1].to_string()])
+        .args(extra)
         .output()
         .expect("run the peer");
     assert!(
@@ -133,6 +127,11 @@ fn drive(domain: u16, out: &Path) -> serde_json::Value {
         String::from_utf8_lossy(&run.stderr)
     );
     serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+/// The co-simulation drive: 6,000 steps, the insert raised, 6,000 steps, reset, 3,000 steps.
+fn drive(domain: u16, out: &Path) -> serde_json::Value {
+    run_peer(domain, out, [6000, 6000], &["--steps-after-reset", "3000"])
 }
 
 /// A node (one process or `ranks`) driven by the peer (6,000 steps, the insert raised,
@@ -151,16 +150,32 @@ fn driven_node(
     let pid = sigint_target(&mut node, ranks);
     let received = drive(domain, &dir.join("peer.json"));
     sigint(pid);
+    let (status, log) = ended(node, ranks, "SIGINT");
+    (received, status, log)
+}
+
+/// The exit status of `node` (within 60 s of `after`) and its log.
+fn ended(mut node: Node, ranks: Option<usize>, after: &str) -> (std::process::ExitStatus, String) {
     let status = node
         .try_wait_exit(Duration::from_secs(60))
         .unwrap_or_else(|| {
             panic!(
-                "{ranks:?} ranks: no exit after SIGINT\n{}",
+                "{ranks:?} ranks: no exit after {after}\n{}",
                 node.drain_log()
             )
         });
-    (received, status, node.drain_log())
+    (status, node.drain_log())
 }
+
+/// What the peer received and the ranks must publish as one process does: the `/clock` after
+/// each step call, every sample of the topics and the `/diagnostics` of the last state.
+const PUBLISHED: [&str; 5] = [
+    "clocks",
+    "wall_pressure",
+    "discharge_rate",
+    "insert",
+    "diagnostics",
+];
 
 /// The messages of `topic` in an MCAP file.
 fn recorded(path: &Path, topic: &str) -> usize {
@@ -180,13 +195,7 @@ fn a_node_over_1_and_2_ranks_recirculating_publishes_bitwise_the_telemetry_of_on
     for ranks in [1, 2] {
         let (received, status, log) = driven_node(Some(ranks), &format!("np{ranks}"), &[]);
         assert!(status.success(), "{ranks} ranks: {status}\n{log}");
-        for key in [
-            "clocks",
-            "wall_pressure",
-            "discharge_rate",
-            "insert",
-            "diagnostics",
-        ] {
+        for key in PUBLISHED {
             assert_eq!(
                 received[key], one[key],
                 "{ranks} ranks vs one process: {key}"
@@ -251,24 +260,10 @@ fn sigint_on_rank_0_of_a_running_node_ends_every_rank_with_status_0_and_a_readab
     assert!(recorded(&mcap, "/clock") > 0, "{log}");
 }
 
-/// Runs the peer's lifecycle walk against the managed node on `domain`; what it wrote.
+/// The lifecycle walk (tests/python/mpi_node_peer.py `--lifecycle`): phases of 4,000, 4,000
+/// and (after cleanup and the insert set to 0.08 m) 4,000 steps.
 fn walk(domain: u16, out: &Path) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/mpi_node_peer.py");
-    let run = Command::new(python())
-        .arg(&script)
-        .args(["--lifecycle", "--domain", &domain.to_string(), "--out"])
-        .arg(out)
-        .args(["--steps-before", "4000", "--height", "0.08"])
-        .args(["--steps-after", "4000"])
-        .output()
-        .expect("run the peer");
-    assert!(
-        run.status.success(),
-        "peer: {}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
-    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+    run_peer(domain, out, [4000, 4000], &["--lifecycle"])
 }
 
 /// A managed node (one process or `ranks`) walked by the peer to its shutdown; what the peer
@@ -281,18 +276,11 @@ fn walked_managed_node(
     let domain = domain(if ranks.is_some() { 5 } else { 4 });
     let mut args = silo_args(&fills());
     args.push("--lifecycle".into());
-    let mut node = Node::spawn_command(node_command(ranks, domain, &args));
+    let node = Node::spawn_command(node_command(ranks, domain, &args));
     let received = walk(domain, &dir.join("peer.json"));
     // The shutdown transition ends every rank by itself.
-    let status = node
-        .try_wait_exit(Duration::from_secs(60))
-        .unwrap_or_else(|| {
-            panic!(
-                "{ranks:?} ranks: no exit after the shutdown transition\n{}",
-                node.drain_log()
-            )
-        });
-    (received, status, node.drain_log())
+    let (status, log) = ended(node, ranks, "the shutdown transition");
+    (received, status, log)
 }
 
 #[test]
@@ -330,13 +318,7 @@ fn a_managed_node_over_1_and_2_ranks_walks_the_lifecycle_as_one_process() {
             );
         }
         for phase in 0..3 {
-            for key in [
-                "clocks",
-                "wall_pressure",
-                "discharge_rate",
-                "insert",
-                "diagnostics",
-            ] {
+            for key in PUBLISHED {
                 assert_eq!(
                     received["phases"][phase][key], one["phases"][phase][key],
                     "{ranks} ranks vs one process: phase {phase}, {key}"
@@ -385,10 +367,7 @@ fn sigint_on_rank_0_of_an_unconfigured_managed_node_ends_every_rank_with_status_
         l.contains("managed node, unconfigured")
     });
     sigint(pid);
-    let status = node
-        .try_wait_exit(Duration::from_secs(60))
-        .unwrap_or_else(|| panic!("no exit after SIGINT\n{}", node.drain_log()));
-    let log = node.drain_log();
+    let (status, log) = ended(node, Some(2), "SIGINT");
     assert!(status.success(), "{status}\n{log}");
     assert!(!log.contains("discharging"), "filled unconfigured: {log}");
 }
