@@ -395,28 +395,7 @@ pub fn run_node_among(
     }
     // The queue may be full: make room rather than wait (the run is ending anyway).
     let _ = command_tx.force_send(Command::Stop);
-    let solver_result = match (solver, &managed) {
-        (Some(solver), _) => {
-            let deadline = Instant::now() + Duration::from_secs(10);
-            while !solver.is_finished() && Instant::now() < deadline {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            if solver.is_finished() {
-                Some(solver.join().map_err(|_| NodeRunError::SolverPanicked))
-            } else {
-                // A fill stops at the signal (crate::interrupt); a stop by a quit request does not.
-                warn!("the solver did not stop within 10 s (still filling?); leaving it");
-                None
-            }
-        }
-        (None, Some(m)) => match m.finish(Duration::from_secs(10)) {
-            Some(end) => Some(end.map_err(|_| NodeRunError::SolverPanicked)),
-            // Unconfigured (never configured, or cleaned up): no solver to stop.
-            None if m.idle() => Some(Ok(Ok(SolverReport::default()))),
-            None => None,
-        },
-        (None, None) => None,
-    };
+    let solver_result = join_solver(solver, managed.as_ref());
     let published = node.status().published();
     let dropped_telemetry = node.status().dropped_telemetry();
     node.stop();
@@ -449,6 +428,35 @@ pub fn run_node_among(
         dropped_telemetry,
         stopped_by,
     })
+}
+
+/// The solver's end, waiting up to 10 s for it: `None` if it did not stop in time.
+fn join_solver(
+    solver: Option<std::thread::JoinHandle<Result<SolverReport, SolverError>>>,
+    managed: Option<&ManagedSolver>,
+) -> Option<Result<Result<SolverReport, SolverError>, NodeRunError>> {
+    match (solver, managed) {
+        (Some(solver), _) => {
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while !solver.is_finished() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if solver.is_finished() {
+                Some(solver.join().map_err(|_| NodeRunError::SolverPanicked))
+            } else {
+                // A fill stops at the signal (crate::interrupt); a stop by a quit request does not.
+                warn!("the solver did not stop within 10 s (still filling?); leaving it");
+                None
+            }
+        }
+        (None, Some(m)) => match m.finish(Duration::from_secs(10)) {
+            Some(end) => Some(end.map_err(|_| NodeRunError::SolverPanicked)),
+            // Unconfigured (never configured, or cleaned up): no solver to stop.
+            None if m.idle() => Some(Ok(Ok(SolverReport::default()))),
+            None => None,
+        },
+        (None, None) => None,
+    }
 }
 
 #[cfg(feature = "shm")]
