@@ -283,6 +283,34 @@ fn walked_managed_node(
     (received, status, log)
 }
 
+/// `key` of the walk's `phase` with one sample per instant and none stamped at the instant
+/// where the phase before it settled. Each deactivation sends a sample of its own that repeats
+/// that instant (paused: an empty window), and it reaches the peer before or after the peer's
+/// cut between the phases as the wall clock has it (seen in CI: one process's phase 1 began
+/// with it, the ranks' did not).
+fn after_the_cut(walk: &serde_json::Value, phase: usize, key: &str) -> serde_json::Value {
+    let samples = &walk["phases"][phase][key];
+    let Some(list) = samples.as_array() else {
+        return samples.clone();
+    };
+    let stamp = |s: &serde_json::Value| {
+        let t = &s["header"]["stamp"];
+        t["sec"]
+            .as_u64()
+            .zip(t["nanosec"].as_u64())
+            .map(|(s, n)| s * 1_000_000_000 + n)
+    };
+    let before = phase
+        .checked_sub(1)
+        .and_then(|p| walk["phases"][p]["clocks"].as_array()?.last()?.as_u64());
+    let mut seen = std::collections::HashSet::new();
+    let kept = list.iter().filter(|s| match stamp(s) {
+        Some(t) => Some(t) != before && seen.insert(t),
+        None => true,
+    });
+    serde_json::Value::Array(kept.cloned().collect())
+}
+
 #[test]
 fn a_managed_node_over_1_and_2_ranks_walks_the_lifecycle_as_one_process() {
     use lifecycle::*;
@@ -320,7 +348,8 @@ fn a_managed_node_over_1_and_2_ranks_walks_the_lifecycle_as_one_process() {
         for phase in 0..3 {
             for key in PUBLISHED {
                 assert_eq!(
-                    received["phases"][phase][key], one["phases"][phase][key],
+                    after_the_cut(&received, phase, key),
+                    after_the_cut(&one, phase, key),
                     "{ranks} ranks vs one process: phase {phase}, {key}"
                 );
             }
