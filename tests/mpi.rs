@@ -7,7 +7,9 @@
 
 mod common;
 
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::ranks::{mpirun, silo_dem_command};
 
 use silo_dem::bench;
 use silo_dem::domain::Domain;
@@ -15,30 +17,9 @@ use silo_dem::particles::ParticleSet;
 use silo_dem::walls::WallSet;
 use silo_dem::{World, WorldBuilder};
 
-/// `mpirun -np ranks` as root and with more ranks than cores, as CI runs it.
-fn mpirun(ranks: usize) -> Command {
-    let mut command = Command::new("mpirun");
-    command.args([
-        "--allow-run-as-root",
-        "--oversubscribe",
-        "-np",
-        &ranks.to_string(),
-    ]);
-    command
-}
-
 /// `silo-dem ARGS`, as one process (`ranks` None) or under `mpirun -np ranks`.
 fn silo_dem(ranks: Option<usize>, args: &[&str]) -> Output {
-    let binary = env!("CARGO_BIN_EXE_silo-dem");
-    let mut command = match ranks {
-        None => Command::new(binary),
-        Some(np) => {
-            let mut c = mpirun(np);
-            c.arg(binary);
-            c
-        }
-    };
-    command
+    silo_dem_command(ranks)
         .args(args)
         .env("RUST_LOG", "warn")
         .output()

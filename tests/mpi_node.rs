@@ -56,21 +56,7 @@ fn fills() -> PathBuf {
 /// `silo-dem node ARGS` as one process (`ranks` None) or under `mpirun -np ranks` (as root
 /// and with more ranks than cores, as CI runs it), on `domain`.
 fn node_command(ranks: Option<usize>, domain: u16, args: &[String]) -> Command {
-    let binary = env!("CARGO_BIN_EXE_silo-dem");
-    let mut cmd = match ranks {
-        None => Command::new(binary),
-        Some(np) => {
-            let mut c = Command::new("mpirun");
-            c.args([
-                "--allow-run-as-root",
-                "--oversubscribe",
-                "-np",
-                &np.to_string(),
-            ])
-            .arg(binary);
-            c
-        }
-    };
+    let mut cmd = common::ranks::silo_dem_command(ranks);
     cmd.arg("node")
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())

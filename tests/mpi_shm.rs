@@ -3,8 +3,10 @@
 //! particles every `shm.publish_every_steps`; a subscriber in this test process (another
 //! process than the publisher, as a monitor is) receives them.
 
+mod common;
+
 use std::collections::BTreeMap;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use silo_dem::shm::{FrameHeader, ParticleState, ParticleSubscriber};
@@ -28,21 +30,7 @@ type Frame = (FrameHeader, Vec<ParticleState>);
 fn frames_of(base: &std::path::Path, ranks: Option<usize>) -> BTreeMap<u64, Frame> {
     let service =
         format!("silo_dem/test_{}_{ranks:?}/particles", std::process::id()).replace(['(', ')'], "");
-    let binary = env!("CARGO_BIN_EXE_silo-dem");
-    let mut command = match ranks {
-        None => Command::new(binary),
-        Some(np) => {
-            let mut c = Command::new("mpirun");
-            c.args([
-                "--allow-run-as-root",
-                "--oversubscribe",
-                "-np",
-                &np.to_string(),
-            ]);
-            c.arg(binary);
-            c
-        }
-    };
+    let mut command = common::ranks::silo_dem_command(ranks);
     let fill_dir = format!("fill.cache_dir={}", base.join("fills").display());
     let out = base.join(format!("{ranks:?}")).display().to_string();
     command

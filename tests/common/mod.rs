@@ -8,6 +8,7 @@ pub mod examples;
 pub mod janssen_fit;
 pub mod node_process;
 pub mod python;
+pub mod ranks;
 pub mod scratch;
 pub mod small_silo;
 #[cfg(any(feature = "ros", feature = "record"))]
