@@ -157,9 +157,111 @@ impl MaterialTable {
     }
 }
 
+/// Where the pair stage takes each particle pair's law from: the table, or one law known
+/// when the stage starts. With one particle material, the linear law and no rolling
+/// resistance (the paper's silo), the stage runs with [`UniformLinearLaw`]: the compiler then
+/// sees the law's kind and drops the table lookup and the law's branches from every pair.
+pub trait PairLaws: Copy {
+    fn pair(&self, a: u16, b: u16) -> PairLaw;
+}
+
+impl PairLaws for &MaterialTable {
+    #[inline(always)]
+    fn pair(&self, a: u16, b: u16) -> PairLaw {
+        *self.particle_pair(a, b)
+    }
+}
+
+/// The one particle–particle law of a table with one particle material, when it is linear,
+/// its dashpot mass-specific and without rolling resistance; it gives that law with the same
+/// numbers, so results are the same to the bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UniformLinearLaw {
+    normal_stiffness: Real,
+    tangential_stiffness: Real,
+    damping_per_mass: Real,
+    tangential_damping_ratio: Real,
+    friction: Real,
+}
+
+impl UniformLinearLaw {
+    pub fn of(table: &MaterialTable) -> Option<Self> {
+        if table.particle_materials != 1 {
+            return None;
+        }
+        let law = table.particle_particle.first()?;
+        match *law {
+            PairLaw {
+                elastic:
+                    ElasticLaw::Linear {
+                        normal_stiffness,
+                        tangential_stiffness,
+                    },
+                normal_damping: NormalDamping::MassSpecific(damping_per_mass),
+                tangential_damping_ratio,
+                friction,
+                rolling_friction: 0.0,
+            } => Some(Self {
+                normal_stiffness,
+                tangential_stiffness,
+                damping_per_mass,
+                tangential_damping_ratio,
+                friction,
+            }),
+            _ => None,
+        }
+    }
+}
+
+impl PairLaws for UniformLinearLaw {
+    #[inline(always)]
+    fn pair(&self, _: u16, _: u16) -> PairLaw {
+        PairLaw {
+            elastic: ElasticLaw::Linear {
+                normal_stiffness: self.normal_stiffness,
+                tangential_stiffness: self.tangential_stiffness,
+            },
+            normal_damping: NormalDamping::MassSpecific(self.damping_per_mass),
+            tangential_damping_ratio: self.tangential_damping_ratio,
+            friction: self.friction,
+            rolling_friction: 0.0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The uniform law is taken only for the kind it stands for, and gives the table's law.
+    #[test]
+    fn uniform_linear_law_is_the_one_linear_law_of_the_table() {
+        let mut law = PairLaw::linear(2e5, 5e4, NormalDamping::MassSpecific(80.0), 0.5);
+        law.tangential_damping_ratio = 0.3;
+        let table = MaterialTable::single(law, law);
+        let uniform = UniformLinearLaw::of(&table).expect("linear, mass-specific, no rolling");
+        assert_eq!(uniform.pair(0, 0), law);
+        let refused = |table: &MaterialTable| UniformLinearLaw::of(table).is_none();
+        let mut rolling = law;
+        rolling.rolling_friction = 0.01;
+        assert!(refused(&MaterialTable::single(rolling, law)));
+        let mut restitution = law;
+        restitution.normal_damping = NormalDamping::restitution(0.5);
+        assert!(refused(&MaterialTable::single(restitution, law)));
+        let mut hertz = law;
+        hertz.elastic = ElasticLaw::Hertz {
+            effective_youngs_modulus: 1e7,
+            effective_shear_modulus: 4e6,
+        };
+        assert!(refused(&MaterialTable::single(hertz, law)));
+        let two = MaterialTable {
+            particle_materials: 2,
+            wall_materials: 1,
+            particle_particle: vec![law; 4],
+            particle_wall: vec![law; 2],
+        };
+        assert!(refused(&two));
+    }
 
     #[test]
     fn restitution_and_damping_ratio_round_trip() {

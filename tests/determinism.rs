@@ -3,6 +3,7 @@
 mod common;
 
 use common::*;
+use silo_dem::materials::{MaterialTable, UniformLinearLaw};
 use silo_dem::World;
 use silo_dem::WorldBuilder;
 
@@ -128,6 +129,38 @@ fn thread_counts_agree(planar: bool) {
         .any(|w| w.segment_normal_force[0] > 0.0));
     assert_eq!(wall_bits(one), wall_bits(&worlds[1]));
     assert_eq!(wall_bits(one), wall_bits(&worlds[2]));
+}
+
+/// The paper's one linear law runs through [`UniformLinearLaw`] (the law known when the
+/// pair stage starts); a table of two identical materials takes each pair's law from the
+/// table. The two give the same bits, in planar mode and in 3D, with sticking and sliding
+/// contacts and pairs across force blocks.
+#[test]
+fn the_uniform_law_gives_the_bits_of_the_material_table() {
+    for planar in [true, false] {
+        let uniform = bed_in(2000, 1, planar);
+        let paper = paper_materials();
+        let (pp, pw) = (paper.particle_particle[0], paper.particle_wall[0]);
+        let table = MaterialTable {
+            particle_materials: 2,
+            wall_materials: 1,
+            particle_particle: vec![pp; 4],
+            particle_wall: vec![pw; 2],
+        };
+        let mut worlds = [uniform, bed_in(2000, 1, planar)];
+        worlds[1].materials = table;
+        assert!(UniformLinearLaw::of(&worlds[0].materials).is_some());
+        assert!(UniformLinearLaw::of(&worlds[1].materials).is_none());
+        for _ in 0..20_000 {
+            for world in &mut worlds {
+                world.step().unwrap();
+            }
+        }
+        let in_contact = contacts_with_history(&worlds[0]);
+        println!("planar {planar}: {in_contact} pairs with tangential history");
+        assert!(in_contact > 40, "tangential history in use: {in_contact}");
+        assert_eq!(bits(&worlds[0]), bits(&worlds[1]), "planar {planar}");
+    }
 }
 
 #[test]

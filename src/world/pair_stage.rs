@@ -3,7 +3,7 @@
 //! particle's gather in the particle stage).
 
 use crate::contact::{self, ContactKinematics, ContactVector, Space, Space3};
-use crate::materials::MaterialTable;
+use crate::materials::{MaterialTable, PairLaws, UniformLinearLaw};
 use crate::math::{larger, Real, Vector3};
 use crate::neighbors::{ContactSet, WallContact};
 use crate::parallel::{for_each_block, Blocks, WorkerPool};
@@ -143,7 +143,7 @@ impl PairInputs<'_> {
         i: usize,
         j: usize,
         (offset, distance_sq): (S::Linear, Real),
-        materials: &MaterialTable,
+        laws: impl PairLaws,
         spring: &mut Vector3,
         dt: Real,
     ) -> PairOutput<S> {
@@ -176,7 +176,7 @@ impl PairInputs<'_> {
         let relative_velocity = S::linear(&velocity[i])
             - S::linear(&velocity[j])
             - S::spin_velocity(spin_i * lever_i + spin_j * lever_j, normal);
-        let law = materials.particle_pair(material[i], material[j]);
+        let law = laws.pair(material[i], material[j]);
         let kinematics = ContactKinematics::<S> {
             normal,
             overlap,
@@ -187,7 +187,7 @@ impl PairInputs<'_> {
             radius_sum: reach,
         };
         let mut history = S::spring(spring);
-        let result = contact::evaluate(law, &kinematics, &mut history, dt);
+        let result = contact::evaluate(&law, &kinematics, &mut history, dt);
         *spring = S::spring_to_3d(history);
         // Torque about each particle's own centre (eq. 6 as printed, r_i × F, would be a
         // moment about the origin): the tangential force acts at the contact point.
@@ -315,6 +315,8 @@ impl BlockInputs<'_> {
 pub(super) struct ForceStage<'a> {
     pub(super) walls: &'a WallSet,
     pub(super) materials: &'a MaterialTable,
+    /// The table's one law when it is [`UniformLinearLaw`]'s kind (the paper's).
+    pub(super) uniform_law: Option<UniformLinearLaw>,
     pub(super) gravity: Vector3,
     pub(super) dt: Real,
     pub(super) parallel: bool,
@@ -332,6 +334,7 @@ impl<'a> ForceStage<'a> {
         Self {
             walls,
             materials,
+            uniform_law: UniformLinearLaw::of(materials),
             gravity: settings.gravity,
             dt: settings.time_step,
             parallel: pool.threads() > 1,
@@ -528,35 +531,23 @@ impl<'a> ForceStage<'a> {
         }
         let pairs = first_pair..first_pair + springs.len();
         let (first, second) = (&first[pairs.clone()], &second[pairs]);
-        let mut slot = 0;
-        for k in 0..springs.len() {
-            let (i, j) = (first[k] as usize, second[k] as usize);
-            let Some(geometry) = inputs.touching::<S>(i, j) else {
-                springs[k] = Vector3::zeros();
-                if j >= end {
-                    deferred[slot] = DeferredHalf::default();
-                    slot += 1;
-                }
-                continue;
-            };
-            let out = inputs.contact::<S>(i, j, geometry, materials, &mut springs[k], dt);
-            let a = i - first_particle;
-            S::add_linear(&mut force[a], out.force);
-            S::add_angular(&mut torque[a], out.torque_first);
-            worst_overlap[a] = larger(worst_overlap[a], out.overlap);
-            if j < end {
-                let b = j - first_particle;
-                S::add_linear(&mut force[b], -out.force);
-                S::add_angular(&mut torque[b], out.torque_second);
-                worst_overlap[b] = larger(worst_overlap[b], out.overlap);
-            } else {
-                deferred[slot] = DeferredHalf {
-                    force: out.force,
-                    torque: out.torque_second,
-                    overlap: out.overlap,
-                };
-                slot += 1;
-            }
+        let sums = BlockSums {
+            first_particle,
+            force: &mut *force,
+            torque: &mut *torque,
+            worst_overlap: &mut *worst_overlap,
+        };
+        match self.uniform_law {
+            Some(law) => pair_loop(&inputs, law, (first, second), springs, deferred, sums, dt),
+            None => pair_loop(
+                &inputs,
+                materials,
+                (first, second),
+                springs,
+                deferred,
+                sums,
+                dt,
+            ),
         }
         // Wall contacts are few: evaluated in 3D, then brought into the space (in
         // planar mode that drops the y force and x, z torques the integrator would
@@ -594,6 +585,68 @@ impl<'a> ForceStage<'a> {
                 segment_normal[k] += result.normal_force;
                 segment_force[k] -= result.force;
             }
+        }
+    }
+}
+
+/// The force, torque and worst overlap of a block's particles, from `first_particle` on.
+struct BlockSums<'b> {
+    first_particle: usize,
+    force: &'b mut [Vector3],
+    torque: &'b mut [Vector3],
+    worst_overlap: &'b mut [Real],
+}
+
+/// A block's pairs, in pair order, with the laws of `laws` (compiled once for the table and
+/// once for a [`UniformLinearLaw`]: the same arithmetic).
+#[inline(always)]
+fn pair_loop<S: Space>(
+    inputs: &PairInputs<'_>,
+    laws: impl PairLaws,
+    (first, second): (&[u32], &[u32]),
+    springs: &mut [Vector3],
+    deferred: &mut [DeferredHalf<S>],
+    sums: BlockSums<'_>,
+    dt: Real,
+) {
+    let BlockSums {
+        first_particle,
+        force,
+        torque,
+        worst_overlap,
+    } = sums;
+    let len = force.len();
+    let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
+    let end = first_particle + len;
+    let (first, second) = (&first[..springs.len()], &second[..springs.len()]);
+    let mut slot = 0;
+    for k in 0..springs.len() {
+        let (i, j) = (first[k] as usize, second[k] as usize);
+        let Some(geometry) = inputs.touching::<S>(i, j) else {
+            springs[k] = Vector3::zeros();
+            if j >= end {
+                deferred[slot] = DeferredHalf::default();
+                slot += 1;
+            }
+            continue;
+        };
+        let out = inputs.contact::<S>(i, j, geometry, laws, &mut springs[k], dt);
+        let a = i - first_particle;
+        S::add_linear(&mut force[a], out.force);
+        S::add_angular(&mut torque[a], out.torque_first);
+        worst_overlap[a] = larger(worst_overlap[a], out.overlap);
+        if j < end {
+            let b = j - first_particle;
+            S::add_linear(&mut force[b], -out.force);
+            S::add_angular(&mut torque[b], out.torque_second);
+            worst_overlap[b] = larger(worst_overlap[b], out.overlap);
+        } else {
+            deferred[slot] = DeferredHalf {
+                force: out.force,
+                torque: out.torque_second,
+                overlap: out.overlap,
+            };
+            slot += 1;
         }
     }
 }
