@@ -371,7 +371,8 @@ impl World {
             match self.team_stages(limit_sq, &mut clock) {
                 TeamOutcome::Finished { unhealthy } => {
                     clock.timings.team_steps += 1;
-                    return self.finish_step(dt, unhealthy, clock);
+                    // The team has added up the wall tally's rows.
+                    return self.finish_step(dt, unhealthy, clock, true);
                 }
                 TeamOutcome::MustRebuild => (must_rebuild, drifted) = (true, true),
             }
@@ -393,17 +394,19 @@ impl World {
         clock.lap(Stage::Neighbors);
 
         let unhealthy = self.force_stages(|stage| clock.lap(stage));
-        self.finish_step(dt, unhealthy, clock)
+        self.finish_step(dt, unhealthy, clock, false)
     }
 
-    /// The stages after the forces: the wall tally and the health checks.
+    /// The stages after the forces: the wall tally (its rows already added up when
+    /// `rows_added`) and the health checks.
     fn finish_step(
         &mut self,
         dt: Real,
         unhealthy: bool,
         mut clock: StageClock,
+        rows_added: bool,
     ) -> Result<(), StepError> {
-        self.tally_walls();
+        self.tally_walls(rows_added);
         clock.lap(Stage::WallTally);
 
         let checked = if unhealthy {
@@ -520,27 +523,19 @@ impl World {
     }
 
     /// Per-segment wall forces: the force blocks' sums (made in the pair stage), added in block
-    /// order (deterministic).
-    fn tally_walls(&mut self) {
-        let tally = &self.pipeline.wall_tally;
-        let segments = tally.segments;
+    /// order (deterministic), all segments of all walls in one pass over the blocks' rows
+    /// (done by the team when a team ran the step).
+    fn tally_walls(&mut self, rows_added: bool) {
+        let tally = &mut self.pipeline.wall_tally;
+        if !rows_added {
+            tally.add_rows();
+        }
         for (wall, &start) in self.walls.walls.iter_mut().zip(&tally.segment_start) {
             let count = wall.segment_normal_force.len();
-            wall.segment_normal_force.fill(0.0);
-            wall.segment_force.fill(Vector3::zeros());
-            if segments == 0 {
-                continue;
-            }
-            let rows = tally
-                .normal_force
-                .chunks_exact(segments)
-                .zip(tally.force.chunks_exact(segments));
-            for (normal_row, force_row) in rows {
-                for s in 0..count {
-                    wall.segment_normal_force[s] += normal_row[start + s];
-                    wall.segment_force[s] += force_row[start + s];
-                }
-            }
+            wall.segment_normal_force
+                .copy_from_slice(&tally.total_normal_force[start..start + count]);
+            wall.segment_force
+                .copy_from_slice(&tally.total_force[start..start + count]);
         }
         for wall in &mut self.walls.walls {
             for (acc, f) in wall

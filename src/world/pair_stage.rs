@@ -661,6 +661,9 @@ pub(super) struct BlockTally {
     pub(super) segments: usize,
     pub(super) normal_force: Vec<Real>,
     pub(super) force: Vec<Vector3>,
+    /// The rows added up: one entry per segment.
+    pub(super) total_normal_force: Vec<Real>,
+    pub(super) total_force: Vec<Vector3>,
 }
 
 impl BlockTally {
@@ -674,5 +677,45 @@ impl BlockTally {
         self.segments = segments;
         self.normal_force.resize(blocks * segments, 0.0);
         self.force.resize(blocks * segments, Vector3::zeros());
+        self.total_normal_force.resize(segments, 0.0);
+        self.total_force.resize(segments, Vector3::zeros());
+    }
+
+    /// Adds the blocks' rows, in block order, into the totals.
+    pub(super) fn add_rows(&mut self) {
+        add_rows(
+            self.segments,
+            &self.normal_force,
+            &self.force,
+            &mut self.total_normal_force,
+            &mut self.total_force,
+        );
+    }
+}
+
+/// The sums of the force blocks' rows (`segments` entries each, in block order) per segment:
+/// every segment's total starts from zero and adds the blocks in order, whoever runs it.
+pub(super) fn add_rows(
+    segments: usize,
+    normal_rows: &[Real],
+    force_rows: &[Vector3],
+    total_normal: &mut [Real],
+    total_force: &mut [Vector3],
+) {
+    let (total_normal, total_force) = (&mut total_normal[..segments], &mut total_force[..segments]);
+    total_normal.fill(0.0);
+    total_force.fill(Vector3::zeros());
+    if segments == 0 {
+        return;
+    }
+    for row in normal_rows.chunks_exact(segments) {
+        for (total, f) in total_normal.iter_mut().zip(row) {
+            *total += f;
+        }
+    }
+    for row in force_rows.chunks_exact(segments) {
+        for (total, f) in total_force.iter_mut().zip(row) {
+            *total += f;
+        }
     }
 }

@@ -19,7 +19,7 @@ use crate::particles::ParticleSet;
 use super::pair_stage::BlockTally;
 #[cfg(feature = "parallel")]
 use super::pair_stage::{
-    BlockInputs, DeferredHalf, ForceStage, PairBlock, PairInputs, SegmentTally,
+    add_rows, BlockInputs, DeferredHalf, ForceStage, PairBlock, PairInputs, SegmentTally,
 };
 #[cfg(feature = "parallel")]
 use super::particle_stage::{finalize_particles, FinalizeInputs, ParticleRange};
@@ -57,7 +57,9 @@ impl ForceStage<'_> {
         // that a member finishes the particles it drifted.
         let run = self.chunk.clamp(1, n.max(1));
         let runs = n.div_ceil(run);
-        let [drift, pairs, finish] = scratch.phases([runs, block_count, runs]);
+        // The particle stage's units: its runs, then the wall tally's sum over the blocks,
+        // taken by the first member done with its runs (the last unit of the last share).
+        let [drift, pairs, finish] = scratch.phases([runs, block_count, runs + 1]);
         let (moved, unhealthy) = (AtomicBool::new(false), AtomicBool::new(false));
         let views = TeamViews::new(
             arrays,
@@ -84,7 +86,9 @@ impl ForceStage<'_> {
                 let _ = ends[1].set(Instant::now());
             }
             finish.run(member, members, |u| {
-                if views.finish_run(self, u) {
+                if u == runs {
+                    views.add_tally_rows();
+                } else if views.finish_run(self, u) {
                     unhealthy.store(true, Ordering::Relaxed);
                 }
             });
@@ -106,11 +110,12 @@ impl ForceStage<'_> {
 /// SAFETY (every `part_mut`, `part` and `whole` of its methods): each unit's parts are its
 /// own particles, pairs, deferred slots, wall slots and tally rows, which no other unit of
 /// the same phase touches (blocks and runs do not overlap; a pair, its spring and its
-/// deferred slot belong to its first particle's block), and a unit is run by the one member
-/// that claimed it. What a phase reads whole is written in no unit of that phase (the drift
+/// deferred slot belong to its first particle's block; the particle stage's last unit, the
+/// tally's sum, alone writes the segment totals), and a unit is run by the one member that
+/// claimed it. What a phase reads whole is written in no unit of that phase (the drift
 /// writes positions and velocities, which the pairs read whole; the pairs write deferred
-/// halves, which the particle stage reads whole), and `Phase::run` returns only once every
-/// unit of its phase has run.
+/// halves and tally rows, which the particle stage reads whole), and `Phase::run` returns
+/// only once every unit of its phase has run.
 #[cfg(feature = "parallel")]
 struct TeamViews<'a, S: Space> {
     position: SharedMut<'a, Vector3>,
@@ -124,6 +129,8 @@ struct TeamViews<'a, S: Space> {
     wall_slots: SharedMut<'a, WallContact>,
     tally_normal: SharedMut<'a, Real>,
     tally_force: SharedMut<'a, Vector3>,
+    tally_total_normal: SharedMut<'a, Real>,
+    tally_total_force: SharedMut<'a, Vector3>,
     radius: &'a [Real],
     mass: &'a [Real],
     inverse_mass: &'a [Real],
@@ -167,6 +174,8 @@ impl<'a, S: Space> TeamViews<'a, S> {
             wall_slots: SharedMut::new(a.wall_contacts),
             tally_normal: SharedMut::new(a.tally_normal),
             tally_force: SharedMut::new(a.tally_force),
+            tally_total_normal: SharedMut::new(a.tally_total_normal),
+            tally_total_force: SharedMut::new(a.tally_total_force),
             radius: a.radius,
             mass: a.mass,
             inverse_mass: a.inverse_mass,
@@ -266,6 +275,20 @@ impl<'a, S: Space> TeamViews<'a, S> {
         stage.block_pass(&shared, part);
     }
 
+    /// The wall tally's sum of the blocks' rows, per segment in block order ([`add_rows`]).
+    fn add_tally_rows(&self) {
+        let segments = self.layout.segments;
+        unsafe {
+            add_rows(
+                segments,
+                self.tally_normal.whole(),
+                self.tally_force.whole(),
+                self.tally_total_normal.part_mut(0..segments),
+                self.tally_total_force.part_mut(0..segments),
+            );
+        }
+    }
+
     /// Deferred halves, health and closing half-kick of run `u`; whether one of its particles
     /// is unhealthy.
     fn finish_run(&self, stage: &ForceStage<'_>, u: usize) -> bool {
@@ -322,6 +345,10 @@ pub(super) struct StageArrays<'a> {
     pub(super) segment_start: &'a [usize],
     pub(super) tally_normal: &'a mut [Real],
     pub(super) tally_force: &'a mut [Vector3],
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    pub(super) tally_total_normal: &'a mut [Real],
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    pub(super) tally_total_force: &'a mut [Vector3],
     pub(super) idle_blocks: &'a [bool],
 }
 
@@ -364,6 +391,8 @@ impl<'a> StageArrays<'a> {
             segment_start: &tally.segment_start,
             tally_normal: &mut tally.normal_force,
             tally_force: &mut tally.force,
+            tally_total_normal: &mut tally.total_normal_force,
+            tally_total_force: &mut tally.total_force,
             idle_blocks: &contacts.idle_blocks,
         }
     }
