@@ -158,7 +158,10 @@ pub(super) fn finalize_particles<S: Space>(
         } else {
             Real::NAN
         };
-        unhealthy |= fraction.is_nan() || fraction > overlap_limit;
+        // One comparison, also true for NaN.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let beyond = !(fraction <= overlap_limit);
+        unhealthy |= beyond;
         health[i] = fraction;
         let (a, alpha) = (half * inverse_mass[i], half * inverse_inertia[i]);
         let (v, w) = (&mut velocity[i], &mut angular_velocity[i]);
