@@ -28,6 +28,8 @@ pub struct BenchResult {
     /// gathered afterwards), per particle.
     pub deferred_pairs_per_particle: Real,
     pub contacts_per_particle: Real,
+    /// [`World::pair_kernel`].
+    pub pair_kernel: String,
     pub stage_seconds: Vec<(String, Real)>,
     /// Cylindrical case: growth of the process's resident set (VmRSS) while the world was
     /// built, and after the warm-up steps (all buffers allocated), per particle, bytes.
@@ -51,7 +53,7 @@ impl std::fmt::Display for BenchResult {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps, {:.2} listed pairs ({:.2} across force blocks) and {:.2} sticking contacts per particle)",
+            "{}: {} particles, {} threads: ns_per_particle_step {:.1}, particle_steps_per_s {:.3e} ({} neighbour rebuilds in {} steps, {:.2} listed pairs ({:.2} across force blocks) and {:.2} sticking contacts per particle; pairs: {})",
             self.case,
             self.particles,
             self.threads,
@@ -61,7 +63,8 @@ impl std::fmt::Display for BenchResult {
             self.steps,
             self.listed_pairs_per_particle,
             self.deferred_pairs_per_particle,
-            self.contacts_per_particle
+            self.contacts_per_particle,
+            self.pair_kernel
         )?;
         if let Some(digest) = &self.state_digest {
             write!(f, "\n    state digest: {digest}")?;
@@ -154,6 +157,7 @@ pub fn figures(
         listed_pairs_per_particle: per_particle(counts.listed),
         deferred_pairs_per_particle: per_particle(counts.deferred),
         contacts_per_particle: per_particle(counts.touching),
+        pair_kernel: world.pair_kernel().to_string(),
         stage_seconds: world
             .timings()
             .report()
@@ -377,6 +381,7 @@ mod tests {
             listed_pairs_per_particle: 3.0,
             deferred_pairs_per_particle: 0.5,
             contacts_per_particle: 2.0,
+            pair_kernel: "scalar".into(),
             stage_seconds: vec![("forces".into(), 3.0), ("integrate".into(), 1.0)],
             build_bytes_per_particle: None,
             bytes_per_particle: None,

@@ -177,11 +177,11 @@ impl PairLaws for &MaterialTable {
 /// numbers, so results are the same to the bit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct UniformLinearLaw {
-    normal_stiffness: Real,
-    tangential_stiffness: Real,
-    damping_per_mass: Real,
-    tangential_damping_ratio: Real,
-    friction: Real,
+    pub(crate) normal_stiffness: Real,
+    pub(crate) tangential_stiffness: Real,
+    pub(crate) damping_per_mass: Real,
+    pub(crate) tangential_damping_ratio: Real,
+    pub(crate) friction: Real,
 }
 
 impl UniformLinearLaw {

@@ -132,9 +132,10 @@ fn thread_counts_agree(planar: bool) {
 }
 
 /// The paper's one linear law runs through [`UniformLinearLaw`] (the law known when the
-/// pair stage starts); a table of two identical materials takes each pair's law from the
-/// table. The two give the same bits, in planar mode and in 3D, with sticking and sliding
-/// contacts and pairs across force blocks.
+/// pair stage starts; in planar mode, on a CPU with AVX, on the four-pair lanes); a table of
+/// two identical materials takes each pair's law from the table, one pair at a time. The two
+/// give the same bits, in planar mode and in 3D, with sticking and sliding contacts and pairs
+/// across force blocks.
 #[test]
 fn the_uniform_law_gives_the_bits_of_the_material_table() {
     for planar in [true, false] {
@@ -149,6 +150,7 @@ fn the_uniform_law_gives_the_bits_of_the_material_table() {
         };
         let mut worlds = [uniform, bed_in(2000, 1, planar)];
         worlds[1].materials = table;
+        println!("planar {planar}: pairs {}", worlds[0].pair_kernel());
         assert!(UniformLinearLaw::of(&worlds[0].materials).is_some());
         assert!(UniformLinearLaw::of(&worlds[1].materials).is_none());
         for _ in 0..20_000 {

@@ -8,6 +8,7 @@
 
 mod checkpoint;
 mod energy;
+mod pair_lanes;
 mod pair_stage;
 mod particle_stage;
 mod team;
@@ -27,6 +28,7 @@ use crate::parallel::TeamScratch;
 use crate::parallel::WorkerPool;
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
+use pair_lanes::PlanarRecord;
 use pair_stage::{BlockTally, DeferredHalf, ForceStage};
 #[cfg(feature = "parallel")]
 use team::TeamOutcome;
@@ -149,6 +151,8 @@ pub struct Pipeline {
     deferred: Vec<DeferredHalf<Space3>>,
     /// The same in planar mode: half the size.
     planar_deferred: Vec<DeferredHalf<Planar>>,
+    /// The particles as the planar lanes read them (empty when they do not run).
+    planar_records: Vec<PlanarRecord>,
     wall_tally: BlockTally,
     /// Worst overlap of each particle this step: in metres after the pair stage, then as a
     /// fraction of the radius (NaN: non-finite force).
@@ -178,6 +182,7 @@ struct ForceParts<'a> {
     contacts: &'a mut ContactSet,
     deferred: &'a mut Vec<DeferredHalf<Space3>>,
     planar_deferred: &'a mut Vec<DeferredHalf<Planar>>,
+    planar_records: &'a mut Vec<PlanarRecord>,
     health: &'a mut Vec<Real>,
     wall_tally: &'a mut BlockTally,
     #[cfg(feature = "parallel")]
@@ -459,6 +464,7 @@ impl World {
                 f.particles,
                 f.contacts,
                 f.planar_deferred,
+                f.planar_records,
                 f.health,
                 f.wall_tally,
                 f.limit,
@@ -478,6 +484,7 @@ impl World {
                 f.particles,
                 f.contacts,
                 f.deferred,
+                f.planar_records,
                 f.health,
                 f.wall_tally,
                 f.limit,
@@ -511,6 +518,7 @@ impl World {
             contacts,
             deferred: &mut pipeline.deferred,
             planar_deferred: &mut pipeline.planar_deferred,
+            planar_records: &mut pipeline.planar_records,
             health: &mut pipeline.health,
             wall_tally: &mut pipeline.wall_tally,
             #[cfg(feature = "parallel")]
@@ -700,6 +708,7 @@ impl World {
             "deferred halves",
             heap(&p.deferred) + heap(&p.planar_deferred),
         ));
+        items.push(("planar pair records", heap(&p.planar_records)));
         items.push((
             "overlaps and wall tally",
             heap(&p.health) + heap(&p.wall_tally.normal_force) + heap(&p.wall_tally.force),
@@ -709,6 +718,18 @@ impl World {
 
     pub fn threads(&self) -> usize {
         self.pipeline.threads()
+    }
+
+    /// Which kernel runs the pairs: `"avx lanes"` (four planar pairs at a time, the paper's
+    /// law, on a CPU with AVX unless `SILO_DEM_NO_SIMD` is set) or `"scalar"`; the same
+    /// numbers either way.
+    pub fn pair_kernel(&self) -> &'static str {
+        let uniform = crate::materials::UniformLinearLaw::of(&self.materials).is_some();
+        if self.settings.planar && uniform && pair_lanes::available() {
+            "avx lanes"
+        } else {
+            "scalar"
+        }
     }
 
     /// Replaces the worker pool.

@@ -10,6 +10,7 @@ use crate::parallel::{for_each_block, Blocks, WorkerPool};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
 
+use super::pair_lanes::{pack_records, PackSource, PairKernel, PlanarRecord};
 use super::particle_stage::{finalize_particles, FinalizeInputs, ParticleRange};
 use super::team::StageArrays;
 use super::SolverSettings;
@@ -56,13 +57,16 @@ pub(super) struct PairInputs<'a> {
     pub(super) radius: &'a [Real],
     pub(super) mass: &'a [Real],
     pub(super) material: &'a [u16],
+    /// The particles as the planar lanes read them ([`PlanarRecord`]), or empty when the
+    /// lanes do not run.
+    pub(super) records: &'a [PlanarRecord],
 }
 
 impl PairInputs<'_> {
     /// The same slices, each cut to the length of the positions where it is used: then the
     /// optimiser knows they have one length, and one bounds check on an index serves all.
     #[inline(always)]
-    fn of_one_length(self) -> Self {
+    pub(super) fn of_one_length(self) -> Self {
         let n = self.position.len();
         Self {
             position: &self.position[..n],
@@ -71,6 +75,7 @@ impl PairInputs<'_> {
             radius: &self.radius[..n],
             mass: &self.mass[..n],
             material: &self.material[..n],
+            records: self.records,
         }
     }
 
@@ -317,6 +322,8 @@ pub(super) struct ForceStage<'a> {
     pub(super) materials: &'a MaterialTable,
     /// The table's one law when it is [`UniformLinearLaw`]'s kind (the paper's).
     pub(super) uniform_law: Option<UniformLinearLaw>,
+    /// Whether the planar pairs may run four at a time ([`super::pair_lanes`]).
+    pub(super) lanes: bool,
     pub(super) gravity: Vector3,
     pub(super) dt: Real,
     pub(super) parallel: bool,
@@ -335,6 +342,7 @@ impl<'a> ForceStage<'a> {
             walls,
             materials,
             uniform_law: UniformLinearLaw::of(materials),
+            lanes: super::pair_lanes::available(),
             gravity: settings.gravity,
             dt: settings.time_step,
             parallel: pool.threads() > 1,
@@ -345,17 +353,33 @@ impl<'a> ForceStage<'a> {
     /// Returns, when it has also finished the particles (one worker: see below), whether one
     /// of them is unhealthy; None when [`ForceStage::particles`] is still to run.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn pairs<S: Space>(
+    pub(super) fn pairs<S: PairKernel>(
         &self,
         particles: &mut ParticleSet,
         contacts: &mut ContactSet,
         deferred: &mut Vec<DeferredHalf<S>>,
+        records: &mut Vec<PlanarRecord>,
         worst_overlap: &mut Vec<Real>,
         tally: &mut BlockTally,
         overlap_limit: Real,
     ) -> Option<bool> {
         let n = particles.len();
         let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
+        if self.packs_records::<S>() {
+            records.resize(n, PlanarRecord::default());
+            pack_records(
+                records,
+                PackSource {
+                    position: &particles.position,
+                    velocity: &particles.velocity,
+                    angular_velocity: &particles.angular_velocity,
+                    radius: &particles.radius,
+                    mass: &particles.mass,
+                },
+            );
+        } else {
+            records.clear();
+        }
         let a = StageArrays::split(n, particles, contacts, tally);
         let layout = a.layout;
         // Slices of one common length n: once `i < n` is checked for one array the optimiser
@@ -370,6 +394,7 @@ impl<'a> ForceStage<'a> {
                         radius: a.radius,
                         mass: a.mass,
                         material: a.material,
+                        records,
                     },
                     first: a.first,
                     second: a.second,
@@ -465,6 +490,12 @@ impl<'a> ForceStage<'a> {
         Some(unhealthy)
     }
 
+    /// Whether the pair stage of space `S` runs on the planar lanes, and so needs the
+    /// particles' [`PlanarRecord`]s.
+    pub(super) fn packs_records<S: Space>(&self) -> bool {
+        S::PLANAR && self.lanes && self.uniform_law.is_some()
+    }
+
     /// Sizes the pair stage's scratch for `n` particles; returns the number of force blocks.
     pub(super) fn prepare_pairs<S: Space>(
         &self,
@@ -483,7 +514,11 @@ impl<'a> ForceStage<'a> {
 
     /// One force block of the pair stage: gravity, its pairs, its wall contacts and their
     /// segment sums.
-    pub(super) fn block_pass<S: Space>(&self, shared: &BlockInputs<'_>, block: PairBlock<'_, S>) {
+    pub(super) fn block_pass<S: PairKernel>(
+        &self,
+        shared: &BlockInputs<'_>,
+        block: PairBlock<'_, S>,
+    ) {
         let ForceStage {
             walls,
             materials,
@@ -531,23 +566,20 @@ impl<'a> ForceStage<'a> {
         }
         let pairs = first_pair..first_pair + springs.len();
         let (first, second) = (&first[pairs.clone()], &second[pairs]);
-        let sums = BlockSums {
+        let mut sums = BlockSums {
             first_particle,
             force: &mut *force,
             torque: &mut *torque,
             worst_overlap: &mut *worst_overlap,
+            deferred,
+            slot: 0,
         };
         match self.uniform_law {
-            Some(law) => pair_loop(&inputs, law, (first, second), springs, deferred, sums, dt),
-            None => pair_loop(
-                &inputs,
-                materials,
-                (first, second),
-                springs,
-                deferred,
-                sums,
-                dt,
-            ),
+            Some(law) if self.lanes => {
+                S::uniform_pairs(&inputs, law, (first, second), springs, &mut sums, dt)
+            }
+            Some(law) => pair_loop(&inputs, law, (first, second), springs, &mut sums, dt),
+            None => pair_loop(&inputs, materials, (first, second), springs, &mut sums, dt),
         }
         // Wall contacts are few: evaluated in 3D, then brought into the space (in
         // planar mode that drops the y force and x, z torques the integrator would
@@ -589,64 +621,86 @@ impl<'a> ForceStage<'a> {
     }
 }
 
-/// The force, torque and worst overlap of a block's particles, from `first_particle` on.
-struct BlockSums<'b> {
-    first_particle: usize,
-    force: &'b mut [Vector3],
-    torque: &'b mut [Vector3],
-    worst_overlap: &'b mut [Real],
+/// A block's sums: the force, torque and worst overlap of its particles (from
+/// `first_particle` on), and the halves of its pairs that reach past it (`end`), deferred in
+/// pair order.
+pub(super) struct BlockSums<'b, S: Space> {
+    pub(super) first_particle: usize,
+    pub(super) force: &'b mut [Vector3],
+    pub(super) torque: &'b mut [Vector3],
+    pub(super) worst_overlap: &'b mut [Real],
+    pub(super) deferred: &'b mut [DeferredHalf<S>],
+    /// The next deferred slot.
+    pub(super) slot: usize,
+}
+
+impl<S: Space> BlockSums<'_, S> {
+    fn end(&self) -> usize {
+        self.first_particle + self.force.len()
+    }
+
+    /// Adds touching pair (i, j)'s output to i, and to j or j's deferred half.
+    #[inline(always)]
+    pub(super) fn add(&mut self, i: usize, j: usize, out: PairOutput<S>) {
+        // All three cut to the block's length: one bounds check per index serves them.
+        let len = self.force.len();
+        let (force, torque, worst) = (
+            &mut *self.force,
+            &mut self.torque[..len],
+            &mut self.worst_overlap[..len],
+        );
+        let a = i - self.first_particle;
+        S::add_linear(&mut force[a], out.force);
+        S::add_angular(&mut torque[a], out.torque_first);
+        worst[a] = larger(worst[a], out.overlap);
+        let b = j - self.first_particle;
+        if b < len {
+            S::add_linear(&mut force[b], -out.force);
+            S::add_angular(&mut torque[b], out.torque_second);
+            worst[b] = larger(worst[b], out.overlap);
+        } else {
+            self.deferred[self.slot] = DeferredHalf {
+                force: out.force,
+                torque: out.torque_second,
+                overlap: out.overlap,
+            };
+            self.slot += 1;
+        }
+    }
+
+    /// Notes a pair (i, j) that does not touch: an empty deferred half when j is past the block.
+    #[inline(always)]
+    pub(super) fn apart(&mut self, j: usize) {
+        if j >= self.end() {
+            self.deferred[self.slot] = DeferredHalf::default();
+            self.slot += 1;
+        }
+    }
 }
 
 /// A block's pairs, in pair order, with the laws of `laws` (compiled once for the table and
 /// once for a [`UniformLinearLaw`]: the same arithmetic).
 #[inline(always)]
-fn pair_loop<S: Space>(
+pub(super) fn pair_loop<S: Space>(
     inputs: &PairInputs<'_>,
     laws: impl PairLaws,
     (first, second): (&[u32], &[u32]),
     springs: &mut [Vector3],
-    deferred: &mut [DeferredHalf<S>],
-    sums: BlockSums<'_>,
+    sums: &mut BlockSums<'_, S>,
     dt: Real,
 ) {
-    let BlockSums {
-        first_particle,
-        force,
-        torque,
-        worst_overlap,
-    } = sums;
-    let len = force.len();
-    let (torque, worst_overlap) = (&mut torque[..len], &mut worst_overlap[..len]);
-    let end = first_particle + len;
     let (first, second) = (&first[..springs.len()], &second[..springs.len()]);
-    let mut slot = 0;
     for k in 0..springs.len() {
         let (i, j) = (first[k] as usize, second[k] as usize);
-        let Some(geometry) = inputs.touching::<S>(i, j) else {
-            springs[k] = Vector3::zeros();
-            if j >= end {
-                deferred[slot] = DeferredHalf::default();
-                slot += 1;
+        match inputs.touching::<S>(i, j) {
+            Some(geometry) => {
+                let out = inputs.contact::<S>(i, j, geometry, laws, &mut springs[k], dt);
+                sums.add(i, j, out);
             }
-            continue;
-        };
-        let out = inputs.contact::<S>(i, j, geometry, laws, &mut springs[k], dt);
-        let a = i - first_particle;
-        S::add_linear(&mut force[a], out.force);
-        S::add_angular(&mut torque[a], out.torque_first);
-        worst_overlap[a] = larger(worst_overlap[a], out.overlap);
-        if j < end {
-            let b = j - first_particle;
-            S::add_linear(&mut force[b], -out.force);
-            S::add_angular(&mut torque[b], out.torque_second);
-            worst_overlap[b] = larger(worst_overlap[b], out.overlap);
-        } else {
-            deferred[slot] = DeferredHalf {
-                force: out.force,
-                torque: out.torque_second,
-                overlap: out.overlap,
-            };
-            slot += 1;
+            None => {
+                springs[k] = Vector3::zeros();
+                sums.apart(j);
+            }
         }
     }
 }

@@ -1,13 +1,14 @@
 //! The team step (with two or more workers, a step that keeps its neighbour lists runs from
 //! the kick–drift to the closing half-kick as one fork–join), and the arrays and block
-//! layout it shares out. Every `unsafe` of the world is here, under one SAFETY invariant:
-//! this is the one file to audit.
+//! layout it shares out. Every `unsafe` of the world's sharing is here, under one SAFETY
+//! invariant: this is the one file to audit for it (`pair_lanes` holds the others: AVX
+//! intrinsics and loads).
 
 #[cfg(feature = "parallel")]
 use std::time::Instant;
 
 #[cfg(feature = "parallel")]
-use crate::contact::{Planar, Space, Space3};
+use crate::contact::{Planar, Space3};
 #[cfg(feature = "parallel")]
 use crate::integrator;
 use crate::math::{Real, Vector3};
@@ -16,6 +17,8 @@ use crate::neighbors::{ContactSet, WallContact};
 use crate::parallel::{team, SharedMut, TeamScratch};
 use crate::particles::ParticleSet;
 
+#[cfg(feature = "parallel")]
+use super::pair_lanes::{pack_records, PackSource, PairKernel, PlanarRecord};
 use super::pair_stage::BlockTally;
 #[cfg(feature = "parallel")]
 use super::pair_stage::{
@@ -36,12 +39,13 @@ impl ForceStage<'_> {
     /// separate stages, so that the results are the same bits.
     #[cfg(feature = "parallel")]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn team<S: Space>(
+    pub(super) fn team<S: PairKernel>(
         &self,
         members: usize,
         particles: &mut ParticleSet,
         contacts: &mut ContactSet,
         deferred: &mut Vec<DeferredHalf<S>>,
+        records: &mut Vec<PlanarRecord>,
         worst_overlap: &mut Vec<Real>,
         tally: &mut BlockTally,
         scratch: &mut TeamScratch,
@@ -52,6 +56,9 @@ impl ForceStage<'_> {
         use std::sync::atomic::{AtomicBool, Ordering};
         let n = particles.len();
         let block_count = self.prepare_pairs(n, contacts, deferred, worst_overlap, tally);
+        // Packed run by run after the drift, by the member that drifted the run.
+        let packs = self.packs_records::<S>();
+        records.resize(if packs { n } else { 0 }, PlanarRecord::default());
         let arrays = StageArrays::split(n, particles, contacts, tally);
         // Particle runs of the kick and drift and of the particle stage: the same runs, so
         // that a member finishes the particles it drifted.
@@ -65,6 +72,7 @@ impl ForceStage<'_> {
             arrays,
             &mut worst_overlap[..n],
             deferred,
+            records,
             run,
             limit_sq,
             overlap_limit,
@@ -73,6 +81,9 @@ impl ForceStage<'_> {
             drift.run(member, members, |u| {
                 if views.drift_run(self, u) {
                     moved.store(true, Ordering::Relaxed);
+                }
+                if packs {
+                    views.pack_run(u);
                 }
             });
             if member == 0 {
@@ -117,7 +128,7 @@ impl ForceStage<'_> {
 /// halves and tally rows, which the particle stage reads whole), and `Phase::run` returns
 /// only once every unit of its phase has run.
 #[cfg(feature = "parallel")]
-struct TeamViews<'a, S: Space> {
+struct TeamViews<'a, S: PairKernel> {
     position: SharedMut<'a, Vector3>,
     velocity: SharedMut<'a, Vector3>,
     angular_velocity: SharedMut<'a, Vector3>,
@@ -126,6 +137,7 @@ struct TeamViews<'a, S: Space> {
     worst_overlap: SharedMut<'a, Real>,
     springs: SharedMut<'a, Vector3>,
     deferred: SharedMut<'a, DeferredHalf<S>>,
+    records: SharedMut<'a, PlanarRecord>,
     wall_slots: SharedMut<'a, WallContact>,
     tally_normal: SharedMut<'a, Real>,
     tally_force: SharedMut<'a, Vector3>,
@@ -153,11 +165,12 @@ struct TeamViews<'a, S: Space> {
 }
 
 #[cfg(feature = "parallel")]
-impl<'a, S: Space> TeamViews<'a, S> {
+impl<'a, S: PairKernel> TeamViews<'a, S> {
     fn new(
         a: StageArrays<'a>,
         worst_overlap: &'a mut [Real],
         deferred: &'a mut [DeferredHalf<S>],
+        records: &'a mut [PlanarRecord],
         run: usize,
         limit_sq: Real,
         overlap_limit: Real,
@@ -171,6 +184,7 @@ impl<'a, S: Space> TeamViews<'a, S> {
             worst_overlap: SharedMut::new(worst_overlap),
             springs: SharedMut::new(a.spring),
             deferred: SharedMut::new(deferred),
+            records: SharedMut::new(records),
             wall_slots: SharedMut::new(a.wall_contacts),
             tally_normal: SharedMut::new(a.tally_normal),
             tally_force: SharedMut::new(a.tally_force),
@@ -201,6 +215,24 @@ impl<'a, S: Space> TeamViews<'a, S> {
     fn run_range(&self, u: usize) -> std::ops::Range<usize> {
         let n = self.radius.len();
         u * self.run..((u + 1) * self.run).min(n)
+    }
+
+    /// The planar records of run `u`, from its positions and velocities just drifted.
+    fn pack_run(&self, u: usize) {
+        let r = self.run_range(u);
+        let (records, source) = unsafe {
+            (
+                self.records.part_mut(r.clone()),
+                PackSource {
+                    position: self.position.part(r.clone()),
+                    velocity: self.velocity.part(r.clone()),
+                    angular_velocity: self.angular_velocity.part(r.clone()),
+                    radius: &self.radius[r.clone()],
+                    mass: &self.mass[r],
+                },
+            )
+        };
+        pack_records(records, source);
     }
 
     /// Kick and drift of run `u`; whether one of its particles moved beyond the watch.
@@ -238,6 +270,7 @@ impl<'a, S: Space> TeamViews<'a, S> {
                 radius: self.radius,
                 mass: self.mass,
                 material: self.material,
+                records: unsafe { self.records.whole() },
             },
             first: self.first,
             second: self.second,
@@ -458,6 +491,7 @@ impl World {
                     f.particles,
                     f.contacts,
                     $deferred,
+                    f.planar_records,
                     f.health,
                     f.wall_tally,
                     f.team,
