@@ -66,7 +66,7 @@ impl PairInputs<'_> {
     /// The same slices, each cut to the length of the positions where it is used: then the
     /// optimiser knows they have one length, and one bounds check on an index serves all.
     #[inline(always)]
-    pub(super) fn of_one_length(self) -> Self {
+    fn of_one_length(self) -> Self {
         let n = self.position.len();
         Self {
             position: &self.position[..n],
