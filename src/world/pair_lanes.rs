@@ -120,6 +120,122 @@ pub(super) fn available() -> bool {
     })
 }
 
+/// The law's tangential constants, one vector each, made once per block.
+#[cfg(target_arch = "x86_64")]
+struct TangentialLaw {
+    stiffness: std::arch::x86_64::__m256d,
+    inverse_stiffness: std::arch::x86_64::__m256d,
+    /// Whether the stiffness is above zero (else a sliding spring is zero).
+    stiff: bool,
+    damping_ratio: std::arch::x86_64::__m256d,
+    friction: std::arch::x86_64::__m256d,
+    dt: std::arch::x86_64::__m256d,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl TangentialLaw {
+    #[target_feature(enable = "avx")]
+    fn of(law: &UniformLinearLaw, dt: Real) -> Self {
+        use std::arch::x86_64::_mm256_set1_pd;
+        Self {
+            stiffness: _mm256_set1_pd(law.tangential_stiffness),
+            inverse_stiffness: _mm256_set1_pd(1.0 / law.tangential_stiffness),
+            stiff: law.tangential_stiffness > 0.0,
+            damping_ratio: _mm256_set1_pd(law.tangential_damping_ratio),
+            friction: _mm256_set1_pd(law.friction),
+            dt: _mm256_set1_pd(dt),
+        }
+    }
+}
+
+/// The law's tangential part on four lanes, as `contact::tangential_force` does it, from the
+/// springs of the step before, the tangential speeds, the dashpots and normal forces: the
+/// tangential force and the new spring (on the Coulomb cone for the lanes of `touch` that
+/// slide).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn tangential_lanes(
+    law: &TangentialLaw,
+    [old_spring, speed, dashpot, normal_force, touch]: [std::arch::x86_64::__m256d; 5],
+) -> (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    let sign = _mm256_set1_pd(-0.0);
+    let neg = |v: __m256d| _mm256_xor_pd(v, sign);
+    let spring = _mm256_add_pd(old_spring, _mm256_mul_pd(speed, law.dt));
+    let damping = _mm256_mul_pd(law.damping_ratio, dashpot);
+    let viscous = _mm256_mul_pd(speed, damping);
+    let trial = _mm256_sub_pd(neg(_mm256_mul_pd(spring, law.stiffness)), viscous);
+    let limit = _mm256_mul_pd(law.friction, normal_force);
+    let trial_sq = _mm256_mul_pd(trial, trial);
+    let slide = _mm256_and_pd(
+        _mm256_cmp_pd::<_CMP_GT_OQ>(trial_sq, _mm256_mul_pd(limit, limit)),
+        touch,
+    );
+    if _mm256_movemask_pd(slide) == 0 {
+        return (trial, spring);
+    }
+    // On the Coulomb cone, the spring what would give that force.
+    let on_cone = _mm256_mul_pd(trial, _mm256_div_pd(limit, _mm256_sqrt_pd(trial_sq)));
+    let cone_spring = if law.stiff {
+        _mm256_mul_pd(neg(_mm256_add_pd(on_cone, viscous)), law.inverse_stiffness)
+    } else {
+        _mm256_setzero_pd()
+    };
+    (
+        _mm256_blendv_pd(trial, on_cone, slide),
+        _mm256_blendv_pd(spring, cone_spring, slide),
+    )
+}
+
+/// Every index of the block's pair lists within the records, checked once for the block (a
+/// corrupt list panics, as the scalar loop's indexing would): [`columns`] relies on it.
+fn check_indices(records: usize, first: &[u32], second: &[u32]) {
+    let top = |list: &[u32]| list.iter().fold(0, |top, &p| top.max(p)) as usize;
+    assert!(
+        first.is_empty() || (top(first) < records && top(second) < records),
+        "a listed pair names a particle beyond the {records} records"
+    );
+}
+
+/// One half (0 or 1) of the records of four particles side by side, transposed: one vector
+/// per field. Every index is below `records.len()` ([`check_indices`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn columns(
+    records: &[PlanarRecord],
+    idx: [usize; 4],
+    part: usize,
+) -> [std::arch::x86_64::__m256d; 4] {
+    use std::arch::x86_64::*;
+    let load = |l: usize| {
+        // SAFETY: every index is below `records.len()` (checked by the caller); a record
+        // holds eight f64, 64-byte aligned.
+        unsafe { _mm256_load_pd(records.get_unchecked(idx[l]).0.as_ptr().add(4 * part)) }
+    };
+    let (a, b, c, d) = (load(0), load(1), load(2), load(3));
+    let (t0, t1) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+    let (t2, t3) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// The four lanes of `v`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn to_array(v: std::arch::x86_64::__m256d) -> [Real; 4] {
+    let mut out = [0.0; 4];
+    // SAFETY: `out` holds four f64; the store is unaligned.
+    unsafe { std::arch::x86_64::_mm256_storeu_pd(out.as_mut_ptr(), v) };
+    out
+}
+
 /// The planar pair loop four pairs at a time, the tail one at a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
@@ -134,6 +250,8 @@ fn planar_lanes(
     use crate::contact::PlaneVector;
     use std::arch::x86_64::*;
 
+    use super::pair_stage::PairOutput;
+
     let records = inputs.records;
     let count = springs.len();
     let (first, second) = (&first[..count], &second[..count]);
@@ -142,46 +260,11 @@ fn planar_lanes(
     let sign = _mm256_set1_pd(-0.0);
     let half = _mm256_set1_pd(0.5);
     let normal_stiffness = _mm256_set1_pd(law.normal_stiffness);
-    let tangential_stiffness = _mm256_set1_pd(law.tangential_stiffness);
     let damping_per_mass = _mm256_set1_pd(law.damping_per_mass);
-    let tangential_damping_ratio = _mm256_set1_pd(law.tangential_damping_ratio);
-    let friction = _mm256_set1_pd(law.friction);
-    let inverse_tangential_stiffness = _mm256_set1_pd(1.0 / law.tangential_stiffness);
-    let step = _mm256_set1_pd(dt);
+    let tangential_law = TangentialLaw::of(&law, dt);
     let neg = |v: __m256d| _mm256_xor_pd(v, sign);
-    let to_array = |v: __m256d| -> [Real; 4] {
-        let mut out = [0.0; 4];
-        // SAFETY: `out` holds four f64; the store is unaligned.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
-        out
-    };
 
-    // Every index within the records, checked once for the block (a corrupt list panics, as
-    // the scalar loop's indexing would): the loads below then need no checks.
-    let top = |list: &[u32]| list.iter().fold(0, |top, &p| top.max(p)) as usize;
-    assert!(
-        count == 0 || (top(first) < records.len() && top(second) < records.len()),
-        "a listed pair names a particle beyond the {} records",
-        records.len()
-    );
-    // One half (0 or 1) of four records side by side, transposed: one vector per field.
-    let columns = |idx: [usize; 4], part: usize| {
-        let load = |l: usize| {
-            // SAFETY: every index is below `records.len()` (checked above); a record holds
-            // eight f64, 64-byte aligned.
-            unsafe { _mm256_load_pd(records.get_unchecked(idx[l]).0.as_ptr().add(4 * part)) }
-        };
-        let (a, b, c, d) = (load(0), load(1), load(2), load(3));
-        let (t0, t1) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
-        let (t2, t3) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
-        [
-            _mm256_permute2f128_pd::<0x20>(t0, t2),
-            _mm256_permute2f128_pd::<0x20>(t1, t3),
-            _mm256_permute2f128_pd::<0x31>(t0, t2),
-            _mm256_permute2f128_pd::<0x31>(t1, t3),
-        ]
-    };
-
+    check_indices(records.len(), first, second);
     let groups = count / 4;
     let pair_groups = first
         .chunks_exact(4)
@@ -190,8 +273,8 @@ fn planar_lanes(
     for ((firsts, seconds), group_springs) in pair_groups {
         let i = [0, 1, 2, 3].map(|l| firsts[l] as usize);
         let j = [0, 1, 2, 3].map(|l| seconds[l] as usize);
-        let [xi, zi, radius_i, mass_i] = columns(i, 0);
-        let [xj, zj, radius_j, mass_j] = columns(j, 0);
+        let [xi, zi, radius_i, mass_i] = columns(records, i, 0);
+        let [xj, zj, radius_j, mass_j] = columns(records, j, 0);
         let offset_x = _mm256_sub_pd(xi, xj);
         let offset_z = _mm256_sub_pd(zi, zj);
         let reach = _mm256_add_pd(radius_i, radius_j);
@@ -209,8 +292,8 @@ fn planar_lanes(
             continue;
         }
         // The contact law, as `PairInputs::contact` and `contact::evaluate` do it.
-        let [vxi, vzi, wi, _] = columns(i, 1);
-        let [vxj, vzj, wj, _] = columns(j, 1);
+        let [vxi, vzi, wi, _] = columns(records, i, 1);
+        let [vxj, vzj, wj, _] = columns(records, j, 1);
         let apart_centres = _mm256_cmp_pd::<_CMP_GT_OQ>(distance_sq, zero);
         let root = _mm256_sqrt_pd(distance_sq);
         let scale = _mm256_mul_pd(root, _mm256_div_pd(one, distance_sq));
@@ -247,34 +330,10 @@ fn planar_lanes(
             group_springs[1].x,
             group_springs[0].x,
         );
-        let spring = _mm256_add_pd(old_spring, _mm256_mul_pd(tangential_speed, step));
-        let damping = _mm256_mul_pd(tangential_damping_ratio, dashpot);
-        let viscous = _mm256_mul_pd(tangential_speed, damping);
-        let trial = _mm256_sub_pd(neg(_mm256_mul_pd(spring, tangential_stiffness)), viscous);
-        let limit = _mm256_mul_pd(friction, normal_force);
-        let trial_sq = _mm256_mul_pd(trial, trial);
-        let slide = _mm256_and_pd(
-            _mm256_cmp_pd::<_CMP_GT_OQ>(trial_sq, _mm256_mul_pd(limit, limit)),
-            touch,
+        let (tangential, spring) = tangential_lanes(
+            &tangential_law,
+            [old_spring, tangential_speed, dashpot, normal_force, touch],
         );
-        let (tangential, spring) = if _mm256_movemask_pd(slide) == 0 {
-            (trial, spring)
-        } else {
-            // On the Coulomb cone, the spring what would give that force.
-            let on_cone = _mm256_mul_pd(trial, _mm256_div_pd(limit, _mm256_sqrt_pd(trial_sq)));
-            let cone_spring = if law.tangential_stiffness > 0.0 {
-                _mm256_mul_pd(
-                    neg(_mm256_add_pd(on_cone, viscous)),
-                    inverse_tangential_stiffness,
-                )
-            } else {
-                zero
-            };
-            (
-                _mm256_blendv_pd(trial, on_cone, slide),
-                _mm256_blendv_pd(spring, cone_spring, slide),
-            )
-        };
         let force_x = _mm256_add_pd(
             _mm256_mul_pd(normal_x, normal_force),
             _mm256_mul_pd(tangential, normal_z),
@@ -297,13 +356,15 @@ fn planar_lanes(
                 continue;
             }
             group_springs[l] = Planar::spring_to_3d(spring[l]);
-            let out = super::pair_stage::PairOutput::<Planar> {
-                force: PlaneVector {
-                    x: force_x[l],
-                    z: force_z[l],
-                },
-                torque_first: torque_first[l],
-                torque_second: torque_second[l],
+            let force = PlaneVector {
+                x: force_x[l],
+                z: force_z[l],
+            };
+            let (torque_first, torque_second) = (torque_first[l], torque_second[l]);
+            let out = PairOutput::<Planar> {
+                force,
+                torque_first,
+                torque_second,
                 overlap: overlap[l],
             };
             sums.add(i[l], j[l], out);
