@@ -725,7 +725,7 @@ impl World {
     /// numbers either way.
     pub fn pair_kernel(&self) -> &'static str {
         let uniform = crate::materials::UniformLinearLaw::of(&self.materials).is_some();
-        if self.settings.planar && uniform && pair_lanes::available() {
+        if self.settings.planar && uniform && pair_lanes::Avx::detect().is_some() {
             "avx lanes"
         } else {
             "scalar"

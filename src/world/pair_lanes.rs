@@ -23,11 +23,13 @@ use crate::math::{Real, Vector3};
 
 use super::pair_stage::{pair_loop, BlockSums, PairInputs};
 
-/// The spaces' way of running a block's pairs under a [`UniformLinearLaw`].
+/// The spaces' way of running a block's pairs under a [`UniformLinearLaw`] on a CPU with the
+/// lanes (`Avx`, the proof).
 pub(super) trait PairKernel: Space {
     /// Runs a block's pairs with `law`, the scalar loop unless the space has lanes.
     #[inline(always)]
     fn uniform_pairs(
+        _avx: Avx,
         inputs: &PairInputs<'_>,
         law: UniformLinearLaw,
         pairs: (&[u32], &[u32]),
@@ -46,6 +48,7 @@ impl PairKernel for Space3 {}
 impl PairKernel for Planar {
     #[inline(always)]
     fn uniform_pairs(
+        _avx: Avx,
         inputs: &PairInputs<'_>,
         law: UniformLinearLaw,
         pairs: (&[u32], &[u32]),
@@ -54,11 +57,11 @@ impl PairKernel for Planar {
         dt: Real,
     ) {
         #[cfg(target_arch = "x86_64")]
-        if available() && inputs.records.len() == inputs.position.len() {
-            // SAFETY: `available` found AVX on this CPU.
-            unsafe { planar_lanes(inputs, law, pairs, springs, sums, dt) };
-            return;
-        }
+        // SAFETY: an `Avx` exists only where `Avx::detect` found AVX on this CPU.
+        unsafe {
+            planar_lanes(inputs, law, pairs, springs, sums, dt)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
         pair_loop(inputs, law, pairs, springs, sums, dt);
     }
 }
@@ -103,21 +106,29 @@ pub(super) fn pack_records(records: &mut [PlanarRecord], source: PackSource<'_>)
     }
 }
 
-/// Whether this CPU has the lanes (AVX) and `SILO_DEM_NO_SIMD` does not turn them off; asked
-/// once per process.
-pub(super) fn available() -> bool {
-    static AVAILABLE: OnceLock<bool> = OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
-        let off = std::env::var_os("SILO_DEM_NO_SIMD").is_some_and(|v| !v.is_empty() && v != "0");
-        #[cfg(target_arch = "x86_64")]
-        let cpu = std::arch::is_x86_feature_detected!("avx");
-        #[cfg(not(target_arch = "x86_64"))]
-        let cpu = false;
-        if off && cpu {
-            log::info!("SILO_DEM_NO_SIMD: the planar pairs run one at a time");
-        }
-        cpu && !off
-    })
+/// The proof that this CPU has the lanes (AVX) and `SILO_DEM_NO_SIMD` does not turn them off:
+/// made only by [`Avx::detect`], and what lets the pair stage call the lanes.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Avx(());
+
+impl Avx {
+    /// Asked once per process.
+    pub(super) fn detect() -> Option<Avx> {
+        static AVAILABLE: OnceLock<bool> = OnceLock::new();
+        let available = *AVAILABLE.get_or_init(|| {
+            let off =
+                std::env::var_os("SILO_DEM_NO_SIMD").is_some_and(|v| !v.is_empty() && v != "0");
+            #[cfg(target_arch = "x86_64")]
+            let cpu = std::arch::is_x86_feature_detected!("avx");
+            #[cfg(not(target_arch = "x86_64"))]
+            let cpu = false;
+            if off && cpu {
+                log::info!("SILO_DEM_NO_SIMD: the planar pairs run one at a time");
+            }
+            cpu && !off
+        });
+        available.then_some(Avx(()))
+    }
 }
 
 /// The law's tangential constants, one vector each, made once per block.
@@ -517,7 +528,7 @@ mod tests {
         };
         let pair_lists = (&first[..], &second[..]);
         if lanes {
-            // SAFETY: the caller checked `available`.
+            // SAFETY: the caller found AVX (`Avx::detect`).
             unsafe { planar_lanes(&inputs, law, pair_lists, &mut springs, &mut sums, 1e-5) };
         } else {
             pair_loop(&inputs, law, pair_lists, &mut springs, &mut sums, 1e-5);
@@ -536,7 +547,7 @@ mod tests {
     /// deferred halves, bit for bit, on beds where some contacts slide and some stick.
     #[test]
     fn the_lanes_give_the_scalar_loop_bit_for_bit() {
-        if !available() {
+        if Avx::detect().is_none() {
             eprintln!("no AVX (or SILO_DEM_NO_SIMD): nothing to compare");
             return;
         }

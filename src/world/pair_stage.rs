@@ -10,7 +10,7 @@ use crate::parallel::{for_each_block, Blocks, WorkerPool};
 use crate::particles::{flags, ParticleSet};
 use crate::walls::WallSet;
 
-use super::pair_lanes::{pack_records, PackSource, PairKernel, PlanarRecord};
+use super::pair_lanes::{pack_records, Avx, PackSource, PairKernel, PlanarRecord};
 use super::particle_stage::{finalize_particles, FinalizeInputs, ParticleRange};
 use super::team::StageArrays;
 use super::SolverSettings;
@@ -322,8 +322,8 @@ pub(super) struct ForceStage<'a> {
     pub(super) materials: &'a MaterialTable,
     /// The table's one law when it is [`UniformLinearLaw`]'s kind (the paper's).
     pub(super) uniform_law: Option<UniformLinearLaw>,
-    /// Whether the planar pairs may run four at a time ([`super::pair_lanes`]).
-    pub(super) lanes: bool,
+    /// On a CPU with the lanes, the planar pairs run four at a time ([`super::pair_lanes`]).
+    pub(super) lanes: Option<Avx>,
     pub(super) gravity: Vector3,
     pub(super) dt: Real,
     pub(super) parallel: bool,
@@ -342,7 +342,7 @@ impl<'a> ForceStage<'a> {
             walls,
             materials,
             uniform_law: UniformLinearLaw::of(materials),
-            lanes: super::pair_lanes::available(),
+            lanes: Avx::detect(),
             gravity: settings.gravity,
             dt: settings.time_step,
             parallel: pool.threads() > 1,
@@ -493,7 +493,7 @@ impl<'a> ForceStage<'a> {
     /// Whether the pair stage of space `S` runs on the planar lanes, and so needs the
     /// particles' [`PlanarRecord`]s.
     pub(super) fn packs_records<S: Space>(&self) -> bool {
-        S::PLANAR && self.lanes && self.uniform_law.is_some()
+        S::PLANAR && self.lanes.is_some() && self.uniform_law.is_some()
     }
 
     /// Sizes the pair stage's scratch for `n` particles; returns the number of force blocks.
@@ -575,10 +575,13 @@ impl<'a> ForceStage<'a> {
             slot: 0,
         };
         match self.uniform_law {
-            Some(law) if self.lanes => {
-                S::uniform_pairs(&inputs, law, (first, second), springs, &mut sums, dt)
-            }
-            Some(law) => pair_loop(&inputs, law, (first, second), springs, &mut sums, dt),
+            // The records were packed: `packs_records` asks the same.
+            Some(law) => match self.lanes {
+                Some(avx) => {
+                    S::uniform_pairs(avx, &inputs, law, (first, second), springs, &mut sums, dt)
+                }
+                None => pair_loop(&inputs, law, (first, second), springs, &mut sums, dt),
+            },
             None => pair_loop(&inputs, materials, (first, second), springs, &mut sums, dt),
         }
         // Wall contacts are few: evaluated in 3D, then brought into the space (in
